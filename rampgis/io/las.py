@@ -1,0 +1,264 @@
+"""Read and write LAS/LAZ/COPC point clouds as :class:`~rampgis.io.tile.PointTile`.
+
+Reading is chunked: :func:`iter_chunks` streams a file in pieces of bounded size and
+:func:`read_tile` keeps only what falls inside optional bounds, so a tile larger than
+memory can be cropped without loading it.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import logging
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import BinaryIO
+
+import laspy
+import numpy as np
+import pyproj
+
+from rampgis.errors import CRSError, InputDataError, LasReadError, LasWriteError, UnitError
+from rampgis.io.crs import crs_units, parse_crs
+from rampgis.io.tile import PointTile
+
+__all__ = ["read_header_crs", "iter_chunks", "read_tile", "write_tile", "DEFAULT_CHUNK_POINTS"]
+
+log = logging.getLogger(__name__)
+log.addHandler(logging.NullHandler())
+
+DEFAULT_CHUNK_POINTS = 2_000_000
+#: A single tile wider than this (metres) is taken as a unit mistake.
+MAX_TILE_EXTENT_M = 50_000.0
+
+PathOrFile = str | os.PathLike | BinaryIO
+
+
+def _name(source: PathOrFile) -> str:
+    if isinstance(source, (str, os.PathLike)):
+        return str(source)
+    return getattr(source, "name", "<stream>")
+
+
+def _open(source: PathOrFile) -> laspy.LasReader:
+    name = _name(source)
+    if isinstance(source, (str, os.PathLike)):
+        p = Path(source)
+        if not p.exists():
+            raise LasReadError(f"{name}: no such file")
+        if p.is_dir():
+            raise LasReadError(f"{name}: is a folder, not a LAS/LAZ file")
+        if p.stat().st_size == 0:
+            raise LasReadError(f"{name}: the file is empty (0 bytes); re-export it")
+    try:
+        return laspy.open(source if not isinstance(source, os.PathLike) else str(source))
+    except (laspy.errors.LaspyException, ValueError, OSError, EOFError) as exc:
+        raise LasReadError(
+            f"{name}: not a readable LAS/LAZ file ({exc}); check that it is LAS 1.2-1.4 or LAZ "
+            "and was copied completely"
+        ) from exc
+
+
+def read_header_crs(reader_or_header, *, source: str = "") -> pyproj.CRS | None:
+    """The CRS stored in a LAS header (WKT or GeoTIFF keys), or ``None``."""
+    header = getattr(reader_or_header, "header", reader_or_header)
+    try:
+        return header.parse_crs()
+    except Exception as exc:  # laspy raises bare errors on odd VLRs
+        log.warning("%s: could not parse the CRS VLRs (%s)", source, exc)
+        return None
+
+
+def _resolve_crs(header, crs: str | int | pyproj.CRS | None, name: str) -> pyproj.CRS:
+    if crs is not None:
+        return parse_crs(crs)
+    found = read_header_crs(header, source=name)
+    if found is None:
+        raise CRSError(
+            f"{name}: the file has no CRS (no WKT or GeoTIFF keys); pass one with "
+            "--crs EPSG:XXXX (e.g. EPSG:2226 for California zone II, US survey feet)"
+        )
+    return found
+
+
+def iter_chunks(
+    source: PathOrFile,
+    *,
+    crs: str | int | pyproj.CRS | None = None,
+    chunk_points: int = DEFAULT_CHUNK_POINTS,
+    origin: np.ndarray | None = None,
+) -> Iterator[PointTile]:
+    """Stream a LAS/LAZ/COPC file as tiles of at most *chunk_points* points.
+
+    All chunks share one local origin (the header minimum unless given).
+
+    Raises
+    ------
+    LasReadError
+        If the file is missing, truncated or not LAS/LAZ.
+    CRSError
+        If the file has no CRS and none is given.
+    """
+    name = _name(source)
+    if chunk_points < 1:
+        raise InputDataError(f"chunk_points must be positive, got {chunk_points}")
+    reader = _open(source)
+    with reader:
+        header = reader.header
+        the_crs = _resolve_crs(header, crs, name)
+        units = crs_units(the_crs, source=name)
+        scale = np.array([units.horizontal_unit_m] * 2 + [units.vertical_unit_m])
+        if origin is None:
+            origin = np.floor(np.asarray(header.mins, dtype=np.float64))
+        extent_m = (np.asarray(header.maxs) - np.asarray(header.mins))[:2] * scale[:2]
+        if header.point_count and (extent_m > MAX_TILE_EXTENT_M).any():
+            raise UnitError(
+                f"{name}: the cloud spans {extent_m.max():.0f} m in CRS {the_crs.name!r}; "
+                "the CRS unit is probably wrong, pass the right one with --crs"
+            )
+        dims = set(reader.header.point_format.dimension_names)
+        try:
+            for chunk in reader.chunk_iterator(chunk_points):
+                xyz = np.column_stack(
+                    [np.asarray(chunk.x), np.asarray(chunk.y), np.asarray(chunk.z)]
+                )
+                inten = np.asarray(chunk.intensity) if "intensity" in dims else None
+                rgb = (
+                    np.column_stack([chunk.red, chunk.green, chunk.blue])
+                    if {"red", "green", "blue"} <= dims
+                    else None
+                )
+                yield PointTile(
+                    xyz_m=(xyz - origin) * scale,
+                    intensity=inten,
+                    classification=np.asarray(chunk.classification, dtype=np.uint8),
+                    crs=the_crs,
+                    origin=origin,
+                    horizontal_unit_m=units.horizontal_unit_m,
+                    vertical_unit_m=units.vertical_unit_m,
+                    source=name,
+                    rgb=rgb,
+                )
+        except (laspy.errors.LaspyException, ValueError, OSError, EOFError) as exc:
+            raise LasReadError(
+                f"{name}: the file ends early or is corrupt ({exc}); re-export or re-copy it"
+            ) from exc
+
+
+def read_tile(
+    source: PathOrFile,
+    *,
+    crs: str | int | pyproj.CRS | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
+    chunk_points: int = DEFAULT_CHUNK_POINTS,
+) -> PointTile:
+    """Read a LAS/LAZ/COPC file (or the part inside *bounds*) into a :class:`PointTile`.
+
+    Parameters
+    ----------
+    source
+        Path or binary file object.
+    crs
+        Overrides the file's CRS (required when the file has none).
+    bounds
+        ``(xmin, ymin, xmax, ymax)`` in CRS units; only points inside are kept,
+        chunk by chunk, so memory stays bounded by the result.
+    chunk_points
+        Points per read.
+    """
+    name = _name(source)
+    parts = []
+    for tile in iter_chunks(source, crs=crs, chunk_points=chunk_points):
+        if bounds is not None:
+            xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+            keep = (
+                (xy[:, 0] >= bounds[0])
+                & (xy[:, 1] >= bounds[1])
+                & (xy[:, 0] <= bounds[2])
+                & (xy[:, 1] <= bounds[3])
+            )
+            tile = tile.subset(keep)
+        parts.append(tile)
+    if not parts or sum(len(p) for p in parts) == 0:
+        raise LasReadError(
+            f"{name}: no points" + (" inside the requested bounds" if bounds else " in the file")
+        )
+    first = parts[0]
+    inten = None if any(p.intensity is None for p in parts) else np.concatenate(
+        [p.intensity for p in parts]
+    )
+    if inten is not None and not inten.any():
+        log.warning("%s: every intensity value is 0; treating the file as having no intensity", name)
+        inten = None
+    rgb = None if any(p.rgb is None for p in parts) else np.concatenate([p.rgb for p in parts])
+    xyz = np.concatenate([p.xyz_m for p in parts])
+    if not np.isfinite(xyz).all():
+        raise InputDataError(f"{name}: some coordinates are NaN or infinite")
+    return PointTile(
+        xyz_m=xyz,
+        intensity=inten,
+        classification=np.concatenate([p.classification for p in parts]),
+        crs=first.crs,
+        origin=first.origin,
+        horizontal_unit_m=first.horizontal_unit_m,
+        vertical_unit_m=first.vertical_unit_m,
+        source=name,
+        rgb=rgb,
+    )
+
+
+def write_tile(
+    tile: PointTile,
+    dest: PathOrFile,
+    *,
+    scale_crs_units: float | None = None,
+    extra_dims: dict[str, np.ndarray] | None = None,
+) -> None:
+    """Write *tile* as LAS or LAZ (by suffix, or LAZ for a file object named ``*.laz``).
+
+    Coordinates go back to CRS units; the CRS is stored as WKT. *scale_crs_units* is
+    the coordinate resolution (default 0.25 mm expressed in the CRS unit).
+    """
+    name = _name(dest)
+    try:
+        fmt = 7 if tile.rgb is not None else 6
+        header = laspy.LasHeader(point_format=fmt, version="1.4")
+        if tile.crs is not None:
+            header.add_crs(tile.crs)
+        if scale_crs_units is None:
+            scale_crs_units = 0.00025 / tile.horizontal_unit_m
+        header.scales = np.array([scale_crs_units] * 3)
+        xyz = tile.to_crs_coords(tile.xyz_m)
+        header.offsets = np.floor(xyz.min(axis=0)) if len(xyz) else tile.origin
+        for dim_name, values in (extra_dims or {}).items():
+            header.add_extra_dim(laspy.ExtraBytesParams(name=dim_name, type=values.dtype))
+        las = laspy.LasData(header)
+        las.x, las.y, las.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+        if tile.intensity is not None:
+            las.intensity = tile.intensity
+        las.classification = tile.classification
+        if tile.rgb is not None:
+            las.red, las.green, las.blue = tile.rgb.T
+        for dim_name, values in (extra_dims or {}).items():
+            las[dim_name] = values
+        if isinstance(dest, (str, os.PathLike)):
+            p = Path(dest)
+            if not p.parent.exists():
+                raise LasWriteError(f"{name}: folder {p.parent} does not exist")
+            las.write(str(p))
+        else:
+            compress = name.lower().endswith(".laz")
+            las.write(dest, do_compress=compress)
+    except (OSError, laspy.errors.LaspyException) as exc:
+        if isinstance(exc, LasWriteError):
+            raise
+        raise LasWriteError(f"{name}: cannot write ({exc})") from exc
+
+
+def _roundtrip_bytes(tile: PointTile, *, laz: bool = True) -> PointTile:
+    """Write *tile* to memory and read it back (used in tests and doctests)."""
+    buf = _io.BytesIO()
+    buf.name = "mem.laz" if laz else "mem.las"
+    write_tile(tile, buf)
+    buf.seek(0)
+    return read_tile(buf)
