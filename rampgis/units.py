@@ -47,7 +47,7 @@ US_SURVEY_FOOT_M = 1200.0 / 3937.0
 INCH_M = 0.0254
 
 
-class LengthUnit(str, enum.Enum):
+class LengthUnit(enum.StrEnum):
     """A linear unit, valued by its name in PROJ/EPSG terms."""
 
     METRE = "metre"

@@ -4,4 +4,12 @@ from rampgis.io.crs import CRSUnits, crs_units, parse_crs
 from rampgis.io.las import iter_chunks, read_tile, write_tile
 from rampgis.io.tile import PointTile
 
-__all__ = ["PointTile", "read_tile", "iter_chunks", "write_tile", "parse_crs", "crs_units", "CRSUnits"]
+__all__ = [
+    "PointTile",
+    "read_tile",
+    "iter_chunks",
+    "write_tile",
+    "parse_crs",
+    "crs_units",
+    "CRSUnits",
+]

@@ -16,6 +16,11 @@ from typing import BinaryIO
 
 import laspy
 import numpy as np
+
+try:  # the LAZ backend raises its own error type on corrupt chunks
+    from lazrs import LazrsError as _LazrsError
+except ImportError:  # pragma: no cover - lazrs is a dependency
+    _LazrsError = laspy.errors.LaspyException
 import pyproj
 
 from rampgis.errors import CRSError, InputDataError, LasReadError, LasWriteError, UnitError
@@ -30,6 +35,8 @@ log.addHandler(logging.NullHandler())
 DEFAULT_CHUNK_POINTS = 2_000_000
 #: A single tile wider than this (metres) is taken as a unit mistake.
 MAX_TILE_EXTENT_M = 50_000.0
+
+_READ_ERRORS = (laspy.errors.LaspyException, _LazrsError, ValueError, OSError, EOFError)
 
 PathOrFile = str | os.PathLike | BinaryIO
 
@@ -52,7 +59,7 @@ def _open(source: PathOrFile) -> laspy.LasReader:
             raise LasReadError(f"{name}: the file is empty (0 bytes); re-export it")
     try:
         return laspy.open(source if not isinstance(source, os.PathLike) else str(source))
-    except (laspy.errors.LaspyException, ValueError, OSError, EOFError) as exc:
+    except _READ_ERRORS as exc:
         raise LasReadError(
             f"{name}: not a readable LAS/LAZ file ({exc}); check that it is LAS 1.2-1.4 or LAZ "
             "and was copied completely"
@@ -139,7 +146,7 @@ def iter_chunks(
                     source=name,
                     rgb=rgb,
                 )
-        except (laspy.errors.LaspyException, ValueError, OSError, EOFError) as exc:
+        except _READ_ERRORS as exc:
             raise LasReadError(
                 f"{name}: the file ends early or is corrupt ({exc}); re-export or re-copy it"
             ) from exc
@@ -188,7 +195,7 @@ def read_tile(
         [p.intensity for p in parts]
     )
     if inten is not None and not inten.any():
-        log.warning("%s: every intensity value is 0; treating the file as having no intensity", name)
+        log.warning("%s: every intensity value is 0; treating it as having no intensity", name)
         inten = None
     rgb = None if any(p.rgb is None for p in parts) else np.concatenate([p.rgb for p in parts])
     xyz = np.concatenate([p.xyz_m for p in parts])

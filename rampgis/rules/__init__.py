@@ -61,7 +61,7 @@ SUBFEATURES: tuple[str, ...] = (
 _SUB_RE = re.compile(r"^([A-N])(\d)$")
 
 
-class Status(str, enum.Enum):
+class Status(enum.StrEnum):
     """Ramp status of DESIGN.md."""
 
     COMPLIANT = "compliant"
@@ -245,7 +245,9 @@ def judge(
             v.failed_features.append(letter)
         if abs(worst - rule.limit) <= rules.margin(letter):
             v.review_features.append(letter)
-            v.reasons.append(f"{letter}={worst:.2f} within {rules.tolerance_pct:g}% of {rule.limit:g}")
+            v.reasons.append(
+                f"{letter}={worst:.2f} within {rules.tolerance_pct:g}% of {rule.limit:g}"
+            )
         elif not ok:
             any_fail_beyond = True
     qc_reasons = list(qc_reasons)

@@ -1,0 +1,162 @@
+import io
+
+import laspy
+import numpy as np
+import pyproj
+import pytest
+
+from rampgis.errors import CRSError, LasReadError, RampgisError, UnitError
+from rampgis.io import PointTile, crs_units, iter_chunks, parse_crs, read_tile, write_tile
+from rampgis.units import US_SURVEY_FOOT_M
+
+
+def _tile(rng, n=2000, crs="EPSG:2226", origin=(6_480_000.0, 1_868_000.0, 100.0)) -> PointTile:
+    c = parse_crs(crs)
+    u = crs_units(c)
+    xyz = rng.uniform([0, 0, 0], [10, 8, 0.5], size=(n, 3))
+    return PointTile(
+        xyz_m=xyz,
+        intensity=rng.integers(1, 60000, n).astype(np.uint16),
+        classification=rng.choice([2, 120, 121, 122], n).astype(np.uint8),
+        crs=c,
+        origin=np.array(origin),
+        horizontal_unit_m=u.horizontal_unit_m,
+        vertical_unit_m=u.vertical_unit_m,
+        source="test",
+    )
+
+
+@pytest.mark.parametrize("laz", [True, False])
+def test_bytesio_roundtrip(rng, laz):
+    t = _tile(rng)
+    buf = io.BytesIO()
+    buf.name = "x.laz" if laz else "x.las"
+    write_tile(t, buf)
+    buf.seek(0)
+    r = read_tile(buf)
+    assert r.crs.to_epsg() == 2226
+    assert np.isclose(r.horizontal_unit_m, US_SURVEY_FOOT_M)
+    np.testing.assert_allclose(r.to_crs_coords(r.xyz_m), t.to_crs_coords(t.xyz_m), atol=1e-3)
+    np.testing.assert_array_equal(r.classification, t.classification)
+    np.testing.assert_array_equal(r.intensity, t.intensity)
+
+
+def test_feet_tile_is_metres_inside(rng, tmp_path):
+    t = _tile(rng)
+    p = tmp_path / "ft.laz"
+    write_tile(t, p)
+    r = read_tile(p)
+    # local coordinates are metres: the extent is the 10 m x 8 m we wrote
+    ext = r.xyz_m.max(0) - r.xyz_m.min(0)
+    assert 9.9 < ext[0] < 10.01 and 7.9 < ext[1] < 8.01
+
+
+def test_chunks_cover_file_with_one_origin(rng, tmp_path):
+    t = _tile(rng, n=5000)
+    p = tmp_path / "c.las"
+    write_tile(t, p)
+    chunks = list(iter_chunks(p, chunk_points=1000))
+    assert [len(c) for c in chunks] == [1000] * 5
+    assert all((c.origin == chunks[0].origin).all() for c in chunks)
+    whole = read_tile(p, chunk_points=777)
+    np.testing.assert_allclose(np.concatenate([c.xyz_m for c in chunks]), whole.xyz_m)
+
+
+def test_bounds_crop(rng, tmp_path):
+    t = _tile(rng)
+    p = tmp_path / "b.las"
+    write_tile(t, p)
+    full = read_tile(p)
+    xy = full.to_crs_coords(full.xyz_m)[:, :2]
+    b = (xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].min() + 5, xy[:, 1].min() + 5)
+    part = read_tile(p, bounds=b, chunk_points=300)
+    assert 0 < len(part) < len(full)
+    pxy = part.to_crs_coords(part.xyz_m)[:, :2]
+    assert (pxy[:, 0] <= b[2]).all() and (pxy[:, 1] <= b[3]).all()
+
+
+def test_no_crs_needs_override(rng, tmp_path):
+    t = _tile(rng)
+    t.crs = None
+    p = tmp_path / "nocrs.las"
+    write_tile(t, p)
+    with pytest.raises(CRSError, match="--crs"):
+        read_tile(p)
+    r = read_tile(p, crs="EPSG:32610")
+    assert r.horizontal_unit_m == 1.0
+
+
+def test_unknown_and_geographic_crs(rng, tmp_path):
+    with pytest.raises(CRSError, match="unknown CRS"):
+        parse_crs("EPSG:999999")
+    with pytest.raises(CRSError, match="geographic"):
+        crs_units(pyproj.CRS("EPSG:4326"))
+
+
+def test_compound_crs_vertical_unit():
+    c = pyproj.CRS("EPSG:2226+6360")  # zone II ftUS + NAVD88 height ftUS
+    u = crs_units(c)
+    assert not u.vertical_guessed and np.isclose(u.vertical_unit_m, US_SURVEY_FOOT_M)
+    c2 = pyproj.CRS("EPSG:26910+5703")  # UTM metres + NAVD88 metres
+    assert crs_units(c2).vertical_unit_m == 1.0
+
+
+def test_bad_files(tmp_path):
+    missing = tmp_path / "nope.las"
+    with pytest.raises(LasReadError, match="no such file"):
+        read_tile(missing)
+    empty = tmp_path / "empty.las"
+    empty.write_bytes(b"")
+    with pytest.raises(LasReadError, match="empty"):
+        read_tile(empty)
+    text = tmp_path / "text.las"
+    text.write_text("x,y,z\n1,2,3\n")
+    with pytest.raises(LasReadError, match="not a readable LAS"):
+        read_tile(text)
+    with pytest.raises(OSError):  # callers can catch the built-in
+        read_tile(text)
+
+
+def test_truncated_file(rng, tmp_path):
+    t = _tile(rng, n=20000)
+    p = tmp_path / "full.laz"
+    write_tile(t, p)
+    cut = tmp_path / "cut.laz"
+    cut.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+    with pytest.raises(RampgisError, match="cut.laz"):
+        read_tile(cut)
+
+
+def test_absurd_units(rng, tmp_path):
+    t = _tile(rng, n=10, crs="EPSG:32610", origin=(500000.0, 4000000.0, 0.0))
+    t.xyz_m[0, 0] = 200_000.0  # a 200 km wide "tile"
+    p = tmp_path / "absurd.las"
+    write_tile(t, p)
+    with pytest.raises(UnitError, match="unit is probably wrong"):
+        read_tile(p)
+
+
+def test_zero_points_file(tmp_path):
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.add_crs(pyproj.CRS("EPSG:2226"))
+    p = tmp_path / "zero.las"
+    laspy.LasData(h).write(str(p))
+    with pytest.raises(LasReadError, match="no points"):
+        read_tile(p)
+
+
+def test_no_intensity_becomes_none(rng, tmp_path):
+    t = _tile(rng)
+    t.intensity = np.zeros(len(t), np.uint16)
+    p = tmp_path / "noint.las"
+    write_tile(t, p)
+    assert read_tile(p).intensity is None
+
+
+@pytest.mark.real
+def test_real_crop_reads_in_metres(real_crop_copy):
+    t = read_tile(real_crop_copy)
+    assert t.crs.to_epsg() in (2226, 2227)
+    assert np.isclose(t.horizontal_unit_m, US_SURVEY_FOOT_M)
+    ext = t.xyz_m.max(0) - t.xyz_m.min(0)
+    assert 3.0 < ext[0] < 12.0  # ~20 ft crops, in metres
