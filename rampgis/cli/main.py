@@ -29,6 +29,18 @@ app = typer.Typer(
 )
 
 
+class _StderrHandler(logging.StreamHandler):
+    """A handler that writes to whatever ``sys.stderr`` is at emit time (test runners swap it)."""
+
+    @property  # type: ignore[override]
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:  # StreamHandler.__init__ assigns it
+        pass
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"rampgis {__version__}")
@@ -51,7 +63,7 @@ def _root(
     logger = logging.getLogger("rampgis")
     logger.setLevel(level)
     if not any(getattr(h, "_rampgis_cli", False) for h in logger.handlers):
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
         handler._rampgis_cli = True  # type: ignore[attr-defined]
         logger.addHandler(handler)

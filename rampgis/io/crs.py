@@ -52,12 +52,12 @@ def _axis_unit(axis) -> tuple[float, str]:
     return float(axis.unit_conversion_factor), str(axis.unit_name)
 
 
-def crs_units(crs: pyproj.CRS, *, source: str = "") -> CRSUnits:
+def crs_units(crs: pyproj.CRS, *, source: str = "", warn: bool = True) -> CRSUnits:
     """Linear units of *crs*.
 
     The horizontal unit is that of the first axis; the vertical unit comes from the
     vertical part of a compound CRS (or a 3-D CRS's third axis); otherwise it is
-    guessed equal to the horizontal unit, with a warning.
+    guessed equal to the horizontal unit, with a warning (unless *warn* is false).
 
     >>> u = crs_units(parse_crs("EPSG:2226"))
     >>> round(u.horizontal_unit_m, 10), u.vertical_guessed
@@ -88,10 +88,11 @@ def crs_units(crs: pyproj.CRS, *, source: str = "") -> CRSUnits:
         guessed = False
     else:
         v_m, v_name, guessed = h_m, h_name, True
-        log.warning(
-            "%s: CRS %s has no vertical part; taking heights in its horizontal unit (%s)",
-            source or "input",
-            crs.name,
-            h_name,
-        )
+        if warn:
+            log.warning(
+                "%s: CRS %s has no vertical part; taking heights in its horizontal unit (%s)",
+                source or "input",
+                crs.name,
+                h_name,
+            )
     return CRSUnits(h_m, v_m, h_name, v_name, guessed)

@@ -7,6 +7,7 @@ memory can be cropped without loading it.
 
 from __future__ import annotations
 
+import datetime as _dt
 import io as _io
 import logging
 import os
@@ -220,16 +221,21 @@ def write_tile(
     *,
     scale_crs_units: float | None = None,
     extra_dims: dict[str, np.ndarray] | None = None,
+    creation_date: _dt.date | None = None,
 ) -> None:
     """Write *tile* as LAS or LAZ (by suffix, or LAZ for a file object named ``*.laz``).
 
     Coordinates go back to CRS units; the CRS is stored as WKT. *scale_crs_units* is
     the coordinate resolution (default 0.25 mm expressed in the CRS unit).
+    *creation_date* (default: today) goes into the header; pin it for byte-identical
+    output.
     """
     name = _name(dest)
     try:
         fmt = 7 if tile.rgb is not None else 6
         header = laspy.LasHeader(point_format=fmt, version="1.4")
+        if creation_date is not None:
+            header.creation_date = creation_date
         if tile.crs is not None:
             header.add_crs(tile.crs)
         if scale_crs_units is None:

@@ -48,7 +48,7 @@ def _units(crs: pyproj.CRS | None) -> tuple[float, float]:
     if crs is None:
         return 1.0, 1.0
     if crs.is_compound:
-        u = crs_units(crs)
+        u = crs_units(crs, warn=False)
         return u.horizontal_unit_m, u.vertical_unit_m
     h = float(crs.axis_info[0].unit_conversion_factor)
     return h, h
