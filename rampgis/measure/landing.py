@@ -1,0 +1,112 @@
+"""Top landing: cross slopes I1-I3, slopes J1-J3, widths K1-K3 and depths L1-L3.
+
+The landing has no drawn edge. Following the paper, the search starts on the top edge
+P1-P2 and runs away from the ramp until the surface slope breaks
+(:func:`rampgis.measure.profile.extend_edge`), here from each of the three reference
+positions (1/10, 5/10, 9/10 of the edge) perpendicular to the edge. Then, as on the
+form:
+
+* J lines run from those positions perpendicular to the top edge to their own break:
+  their slopes are J, their lengths the depths L;
+* I lines run parallel to the top edge at 1/10, 5/10, 9/10 of the mean depth, between
+  the center ramp's side edges extended: their slopes are I, their lengths the widths
+  K (the paper's minimal landing: the ramp's width carried up).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rampgis.measure.frame import RampFrame, intersect
+from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
+from rampgis.measure.params import MeasureParams
+from rampgis.measure.profile import Extension, extend_edge
+from rampgis.measure.result import Measurements
+from rampgis.units import m_to_inches
+
+__all__ = [
+    "landing_names",
+    "find_landing",
+    "parallel_lines",
+    "landing_reference_lines",
+    "measure_landing",
+]
+
+
+def landing_names(params: MeasureParams) -> list[str]:
+    """Form names the landing fills."""
+    n = range(1, len(params.fractions) + 1)
+    return [f"{k}{i}" for k in "IJKL" for i in n]
+
+
+def find_landing(index: PointIndex, frame: RampFrame, params: MeasureParams) -> Extension | None:
+    """The landing beyond the top edge P1-P2, or ``None`` without points there."""
+    return extend_edge(index, frame.corner(1), frame.corner(2), frame.outward_top(), params,
+                       min_change=params.landing_slope_break)
+
+
+def parallel_lines(
+    frame: RampFrame, ext: Extension, fractions, sides: tuple[tuple[int, int], tuple[int, int]]
+) -> list[RefLine]:
+    """Lines parallel to the edge of *ext* at *fractions* of its mean depth.
+
+    Each runs between the two side edges of the center ramp, given as corner pairs
+    (e.g. ``((4, 1), (3, 2))``), extended as far as needed.
+    """
+    (a0, a1), (b0, b1) = sides
+    left, right = frame.edge(a0, a1), frame.edge(b0, b1)
+    edge_dir = ext.near[1, :2] - ext.near[0, :2]
+    out = []
+    for f in fractions:
+        q = ext.near[0, :2] + f * ext.mean_depth_m * ext.outward
+        start = intersect(q, edge_dir, *left)
+        end = intersect(q, edge_dir, *right)
+        out.append(RefLine(start, end, start_bound=left, end_bound=right))
+    return out
+
+
+def landing_reference_lines(
+    frame: RampFrame, landing: Extension, params: MeasureParams
+) -> dict[str, RefLine]:
+    """Reference lines ``"I1"``.. (parallel to the top edge) and ``"J1"``.. (across it)."""
+    out = {}
+    top = frame.edge(1, 2)
+    for i in range(len(landing.fractions)):
+        out[f"J{i + 1}"] = RefLine(landing.origin(i), landing.far_point(i), start_bound=top)
+    for i, ref in enumerate(parallel_lines(frame, landing, params.fractions,
+                                           ((4, 1), (3, 2))), start=1):
+        out[f"I{i}"] = ref
+    return out
+
+
+def measure_landing(
+    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements
+) -> Extension | None:
+    """Find the landing and measure I, J, K and L into *out*."""
+    landing = find_landing(index, frame, params)
+    if landing is None:
+        out.missing(landing_names(params),
+                    "too few points beyond the top edge P1-P2: the crop does not cover the "
+                    "landing")
+        return None
+    out.regions["landing"] = landing.quad
+    try:
+        refs = landing_reference_lines(frame, landing, params)
+    except NotMeasurable as exc:
+        out.missing(landing_names(params), str(exc))
+        return landing
+    for name, ref in refs.items():
+        i = int(name[1:])
+        if name[0] == "I":
+            out.measure(index, ref, params, slope=name, length=f"K{i}")
+            continue
+        br = landing.breaks[i - 1]
+        note = None
+        if not br.found:
+            note = (f"lower bound: the landing runs to the end of the data "
+                    f"({m_to_inches(br.end_m):.0f} in beyond the top edge) without a slope break")
+        out.measure(index, ref, params, slope=name, length=f"L{i}", length_note=note)
+    if landing.truncated:
+        log_depths = np.round(m_to_inches(landing.depths_m), 1).tolist()
+        out.notes.setdefault("landing", f"no slope break on every search; depths {log_depths} in")
+    return landing

@@ -1,0 +1,150 @@
+"""Parameters of the CEM-5773ADE measurement protocol (all physical, metres and fractions).
+
+The defaults follow the paper (300 nearest points per reference line, 1/4 in rejection,
+reference lines at 1/10, 5/10 and 9/10 of each edge) and the Caltrans form. Every length
+is metres, defined through :mod:`rampgis.units` from the physical value, never in file
+units.
+
+Examples
+--------
+>>> p = MeasureParams()
+>>> round(p.reject_m * 1000, 3)
+6.35
+>>> p.fractions
+(0.1, 0.5, 0.9)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rampgis.errors import InputDataError
+from rampgis.units import inches_to_m
+
+__all__ = ["MeasureParams", "NEIGHBOURHOODS", "LINE_FITS", "BREAK_METHODS"]
+
+#: Neighbourhood rules for a reference line: the paper's fixed count, or a strip whose
+#: half-width follows the local density.
+NEIGHBOURHOODS = ("nearest", "strip")
+
+#: Line models of the refinement: the paper's free 3-D line (SVD), or a line in the
+#: reference line's vertical plane with a tilt term across the strip.
+LINE_FITS = ("plane", "svd")
+
+#: Slope-break rules for the landing and gutter search: the paper's consecutive-slope
+#: monitor, or a continuous two-segment (hinge) fit of the height profile.
+BREAK_METHODS = ("paper", "hinge")
+
+
+@dataclass(frozen=True)
+class MeasureParams:
+    """Settings of :func:`rampgis.measure.measure_ramp`.
+
+    Attributes
+    ----------
+    fractions : tuple of float
+        Positions of the reference lines along each edge (A, B, G, H, I, J lines).
+    along_frame : bool
+        ``True`` (default): A lines run along v, B lines along u and the flare lines
+        along the curb (u) from P4 / P3, each through the points at the reference
+        fractions, as the form words them; a corner placed off the curb line or a
+        skewed edge then cannot tilt a line into the steeper direction. ``False``: the
+        paper's lines from corner-derived point to point (P4 -> P5 for D).
+    gutter_fractions : tuple of float
+        Positions of the two gutter lines parallel to the curb (F1, F2), as fractions of
+        the gutter depth from the curb line.
+    n_nearest : int
+        Points per reference line before refinement (the paper: 300).
+    neighbourhood : {"nearest", "strip"}
+        ``"nearest"``: the *n_nearest* points closest to the line (paper). ``"strip"``:
+        every point within a strip whose half-width is sized from the local density so
+        that it would hold *n_nearest* points, clipped to [*strip_min_half_width_m*,
+        *strip_max_half_width_m*] (more points in dense clouds, no reach into
+        neighbouring surfaces in sparse ones).
+    strip_min_half_width_m, strip_max_half_width_m : float
+        Bounds of the density-aware strip half-width.
+    line_fit : {"plane", "svd"}
+        Line model of the refinement (see :func:`rampgis.measure.lines.refine_line`).
+    reject_m : float
+        A point farther than this from the fitted line (in the line's vertical plane,
+        the gap under a straightedge) is dropped; the paper and Caltrans: 1/4 in.
+    max_iter : int
+        Cap on refit-and-drop rounds of one line.
+    min_points : int
+        Fewest points a line fit may rest on.
+    end_trim_m : float
+        Points within this distance of either end of a reference line are not used for
+        its fit (they sit on the slope break at the ramp's edges); lengths still run end
+        to end.
+    step_m : float
+        Step of the landing and gutter search along the extended edges.
+    profile_half_width_m : float
+        Half-width of the corridor around an extended edge whose points give the surface
+        height at each step.
+    lead_in_m : float
+        Start of the search beyond the ramp edge (skips the break at the edge itself).
+    max_search_m : float
+        Farthest the landing and the gutter are searched for beyond the ramp edges.
+    break_method : {"hinge", "paper"}
+        How the slope break is found (see :mod:`rampgis.measure.profile`).
+    landing_slope_break, gutter_slope_break : float
+        Smallest change of slope (fraction) that counts as the end of the landing (2 %:
+        gentle warps of a landing are not its end) and of the gutter (0.5 %: gutter and
+        road are planes that may differ little).
+    road_length_m : float
+        Length of the road cross-slope lines H beyond the gutter.
+    dws_band_m : float
+        Smallest half-width of the bands through the detectable warning surface used
+        for M and N.
+    """
+
+    fractions: tuple[float, ...] = (0.1, 0.5, 0.9)
+    gutter_fractions: tuple[float, ...] = (1.0 / 3.0, 2.0 / 3.0)
+    along_frame: bool = True
+    n_nearest: int = 600
+    neighbourhood: str = "nearest"
+    strip_min_half_width_m: float = inches_to_m(1.0)
+    strip_max_half_width_m: float = inches_to_m(4.0)
+    line_fit: str = "plane"
+    reject_m: float = inches_to_m(0.25)
+    max_iter: int = 50
+    min_points: int = 20
+    end_trim_m: float = inches_to_m(1.0)
+    step_m: float = inches_to_m(1.0)
+    profile_half_width_m: float = inches_to_m(4.0)
+    lead_in_m: float = inches_to_m(2.0)
+    max_search_m: float = inches_to_m(120.0)
+    break_method: str = "hinge"
+    landing_slope_break: float = 0.02
+    gutter_slope_break: float = 0.005
+    road_length_m: float = inches_to_m(36.0)
+    dws_band_m: float = inches_to_m(1.5)
+
+    def __post_init__(self) -> None:
+        if self.neighbourhood not in NEIGHBOURHOODS:
+            raise InputDataError(
+                f"neighbourhood must be one of {NEIGHBOURHOODS}, got {self.neighbourhood!r}"
+            )
+        if self.line_fit not in LINE_FITS:
+            raise InputDataError(f"line_fit must be one of {LINE_FITS}, got {self.line_fit!r}")
+        if self.break_method not in BREAK_METHODS:
+            raise InputDataError(
+                f"break_method must be one of {BREAK_METHODS}, got {self.break_method!r}"
+            )
+        for name in ("fractions", "gutter_fractions"):
+            vals = getattr(self, name)
+            if not vals or any(not 0.0 < f < 1.0 for f in vals):
+                raise InputDataError(f"{name} must lie strictly between 0 and 1, got {vals}")
+        positive = (
+            "reject_m", "step_m", "profile_half_width_m", "max_search_m", "road_length_m",
+            "dws_band_m", "strip_min_half_width_m", "landing_slope_break", "gutter_slope_break",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise InputDataError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.strip_max_half_width_m < self.strip_min_half_width_m:
+            raise InputDataError("strip_max_half_width_m must be >= strip_min_half_width_m")
+        if self.n_nearest < self.min_points or self.min_points < 3:
+            raise InputDataError("need 3 <= min_points <= n_nearest")
+        if self.max_iter < 1:
+            raise InputDataError("max_iter must be at least 1")
