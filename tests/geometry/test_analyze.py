@@ -1,0 +1,121 @@
+"""analyze_ramp end to end: accuracy on synthetic ramps, invariances, failure modes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from rampgis.geometry import (
+    CornerAngleStats,
+    GeometryParams,
+    analyze_ramp,
+    geometry_from_points,
+    requalify,
+)
+from rampgis.io import read_tile
+from rampgis.segment.labels import LabeledRamp
+
+
+@pytest.fixture(scope="module")
+def small_geometry(small_ramp):
+    ramp, _ = small_ramp
+    return geometry_from_points(ramp.xyz_m, ramp.labels)
+
+
+def test_synthetic_corners_near_truth(small_ramp, small_geometry, corners_of):
+    _, truth = small_ramp
+    g = small_geometry
+    err = np.linalg.norm(g.corners_m[:, :2] - corners_of(truth)[:, :2], axis=1)
+    assert np.isfinite(g.corners_m).all()
+    # loose bounds: see bench/bench_geometry.py for the measured accuracy
+    assert err[:4].max() < 0.35, err
+    assert err[4:].max() < 0.45, err
+    assert set(g.planes) == {"center", "left", "right"}
+    assert set(g.separators) == {"left", "right", "bottom", "top"}
+    assert np.isin(g.labels, (0, 120, 122, 123)).all()
+    assert g.has_warning
+    # the frame: v uphill on the center plane, u = v rotated clockwise
+    assert g.planes["center"].gradient @ g.v_hat > 0
+    assert np.allclose(g.u_hat, [g.v_hat[1], -g.v_hat[0]])
+
+
+def _moved(xyz, theta, shift):
+    c, s = np.cos(theta), np.sin(theta)
+    out = xyz.copy()
+    out[:, :2] = xyz[:, :2] @ np.array([[c, s], [-s, c]]) + shift
+    return out
+
+
+@settings(max_examples=2, deadline=None, derandomize=True, phases=[Phase.generate],
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.floats(0.0, 2 * np.pi), st.floats(-50, 50), st.floats(-50, 50))
+def test_rigid_motion_moves_corners_and_keeps_qc(small_ramp, small_geometry, theta, dx, dy):
+    ramp, _ = small_ramp
+    moved = geometry_from_points(_moved(ramp.xyz_m, theta, np.array([dx, dy])), ramp.labels)
+    expect = _moved(small_geometry.corners_m, theta, np.array([dx, dy]))
+    assert np.abs(moved.corners_m - expect).max() < 0.01
+    assert moved.qc.passed == small_geometry.qc.passed
+
+
+def test_mirrored_cloud_with_swapped_flares_mirrors_corners(small_ramp, small_geometry):
+    ramp, _ = small_ramp
+    xyz = ramp.xyz_m.copy()
+    xyz[:, 0] *= -1
+    labels = ramp.labels.copy()
+    labels[ramp.labels == 122], labels[ramp.labels == 123] = 123, 122
+    g = geometry_from_points(xyz, labels)
+    expect = small_geometry.corners_m[[1, 0, 3, 2, 5, 4]] * [-1, 1, 1]
+    assert np.abs(g.corners_m - expect).max() < 0.05
+
+
+def test_missing_flare_fails_qc_with_reasons(small_ramp):
+    ramp, _ = small_ramp
+    labels = ramp.labels.copy()
+    labels[labels == 123] = 2
+    g = geometry_from_points(ramp.xyz_m, labels)
+    assert not g.qc.passed
+    assert any("right flare" in r for r in g.qc.reasons)
+    assert np.isnan(g.corners_m[[1, 2, 5]]).all()
+    assert np.isfinite(g.corners_m[[0, 3, 4]]).all()
+
+
+@pytest.mark.parametrize("case", ["few", "collinear", "flat_line"])
+def test_degenerate_inputs_never_raise(case, rng):
+    if case == "few":
+        xyz = rng.uniform(0, 1, (12, 3))
+        labels = np.array([120] * 4 + [122] * 4 + [123] * 4, np.uint8)
+    elif case == "collinear":
+        t = np.linspace(0, 1, 300)
+        xyz = np.c_[t, 2 * t, 0.1 * t]
+        labels = np.repeat(np.array([120, 122, 123], np.uint8), 100)
+    else:
+        xyz = np.c_[rng.uniform(0, 2, 600), rng.uniform(0, 2, 600), np.zeros(600)]
+        labels = np.full(600, 120, np.uint8)
+    g = geometry_from_points(xyz, labels)
+    assert not g.qc.passed and g.qc.reasons
+    assert g.corners_m.shape == (6, 3)
+
+
+def test_batch_stats_requalify(small_geometry):
+    g = small_geometry
+    tight = CornerAngleStats(tuple(float(a) + 20 for a in g.qc.corner_angles_deg),
+                             (1.0,) * 4, 5)
+    bad = requalify(g, tight)
+    assert not bad.qc.passed and len(bad.qc.reasons) == len(g.qc.reasons) + 4
+    stats = CornerAngleStats.from_geometries([g, dataclasses.replace(
+        g, qc=dataclasses.replace(g.qc, corner_angles_deg=g.qc.corner_angles_deg + 1))])
+    assert stats.count == 2 and requalify(g, stats).qc.passed == g.qc.passed
+
+
+@pytest.mark.real
+def test_real_crops_give_corners_or_reasons(real_crops):
+    params = GeometryParams()
+    for path in real_crops[::4]:
+        g = analyze_ramp(LabeledRamp.from_tile(read_tile(path)), params)
+        assert g.qc.passed == (not g.qc.reasons), path.name
+        if g.qc.passed:
+            assert np.isfinite(g.corners_m).all(), path.name
