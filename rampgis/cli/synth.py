@@ -59,6 +59,8 @@ def synth(
         f"to {res.out_dir} (scan {res.scan_s:.1f} s, write {res.write_s:.1f} s)"
     )
     typer.echo(f"truth: {res.truth_gpkg}  parameters: {res.ramps_json}")
+    if res.crops:
+        typer.echo(f"ramp crops: {len(res.crops)} in {res.crops[0].parent}")
 
 
 def register(app: typer.Typer) -> None:

@@ -9,7 +9,10 @@ tile with the simulated mobile mapping system and writes, into one folder:
   replaced by 2 (ground) and the obstacle codes 64-66 by 1 (unclassified);
 * ``truth.gpkg``, layer ``truth_ramps``: one polygon per ramp (outline
   P5-P4-P3-P6-P2-P1) with its designed form values, GeoPackage 1.3;
-* ``ramps.json``: the scene, CRS mapping, scanner and every ramp's design parameters.
+* ``ramps.json``: the scene, CRS mapping, scanner and every ramp's design parameters;
+* ``crops/<ramp_id>.laz``: one labeled crop per ramp, cut from its tile's scan like the
+  real annotated crops (a square of at least 20 ft around the ramp, its landing, gutter
+  and road lines), ready for ``rampgis measure``.
 
 Scene metres map to the output CRS through a fixed false origin per CRS
 (:func:`false_origin`) and the CRS's linear unit, so a feet and a metre run with the same
@@ -46,6 +49,7 @@ __all__ = [
     "GenerateResult",
     "false_origin",
     "unlabeled_classification",
+    "crop_box_m",
     "generate_scene",
 ]
 
@@ -58,6 +62,10 @@ MAX_TILES = 400
 LAS_CREATION_DATE = _dt.date(2025, 1, 1)
 #: Fixed GeoPackage timestamp (``gpkg_contents.last_change``).
 GPKG_TIMESTAMP = "2025-01-01T00:00:00.000Z"
+#: Smallest edge of a ramp crop (20 ft, the size of the real annotated crops).
+CROP_MIN_EDGE_M = 6.096
+#: Margin around a ramp's outline and reference lines in its crop.
+CROP_MARGIN_M = 0.75
 #: Where the scene sits on Earth: Sacramento, CA (inside California zone II and UTM 10N);
 #: CRSs whose area of use does not contain it use the centre of their area of use.
 ANCHOR_LON_LAT = (-121.49, 38.58)
@@ -86,6 +94,8 @@ class GenerateResult:
     scan_s, write_s : float
         Seconds spent scanning and writing.
     points_per_tile : list of int
+    crops : list of Path
+        One labeled crop per ramp (``crops/<ramp_id>.laz``).
     """
 
     out_dir: Path
@@ -100,6 +110,7 @@ class GenerateResult:
     scan_s: float
     write_s: float
     points_per_tile: list[int] = field(default_factory=list)
+    crops: list[Path] = field(default_factory=list)
 
 
 # --------------------------------------------------------------------------- CRS
@@ -271,6 +282,32 @@ def _truth_frame(scene, crs, origin, units, tile_of):
     return frame, records
 
 
+def crop_box_m(truth, *, margin_m: float = CROP_MARGIN_M) -> tuple[float, float, float, float]:
+    """Scene-metre box of a ramp's crop: its outline and every reference line, grown by
+    *margin_m*, widened to a square of at least :data:`CROP_MIN_EDGE_M` about its centre."""
+    pts = [np.asarray(truth.outline_xy, dtype=float)]
+    pts += [np.asarray(v, dtype=float)[:, :2] for v in truth.lines.values()]
+    xy = np.concatenate(pts)
+    lo, hi = xy.min(axis=0) - margin_m, xy.max(axis=0) + margin_m
+    centre, half = (lo + hi) / 2.0, max((hi - lo).max(), CROP_MIN_EDGE_M) / 2.0
+    return (centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half)
+
+
+def _write_crops(res: ScanResult, truths, crs, origin, units, crop_dir: Path) -> list[Path]:
+    """Cut each ramp's labeled crop out of a tile's scan and write it."""
+    paths = []
+    for tr in truths:
+        xmin, ymin, xmax, ymax = crop_box_m(tr)
+        xy = res.xyz_m[:, :2]
+        keep = (xy[:, 0] >= xmin) & (xy[:, 0] <= xmax) & (xy[:, 1] >= ymin) & (xy[:, 1] <= ymax)
+        part = res.subset(keep)
+        path = crop_dir / f"{tr.ramp_id}.laz"
+        tile = _point_tile(part, part.classification, crs, origin, units, path.name)
+        _write_bytes(path, _las_bytes(tile, path.name))
+        paths.append(path)
+    return paths
+
+
 def _write_gpkg(frame, path: Path) -> None:
     import pyogrio
 
@@ -359,7 +396,12 @@ def generate_scene(
     obstacles = place_obstacles(scene, np.random.default_rng(obs_seq))
     scan_s = time.perf_counter() - t0
     write_s = 0.0
-    tiles, unlabeled, counts = [], [], []
+    tiles, unlabeled, counts, crops = [], [], [], []
+    from rampgis.synth.truth import ramp_truth
+
+    truths = [ramp_truth(d) for d in scene.ramps]
+    crop_dir = out / "crops"
+    _check_out_dir(crop_dir)
     bar = tqdm(scene.tiles, desc="synth tiles", unit="tile", disable=not progress)
     for i, bounds in enumerate(bar):
         t1 = time.perf_counter()
@@ -379,6 +421,13 @@ def generate_scene(
         ):
             tile = _point_tile(res, cls, the_crs, origin, units, path.name)
             _write_bytes(path, _las_bytes(tile, path.name))
+        xmin, ymin, xmax, ymax = bounds
+        mine = [
+            tr
+            for tr in truths
+            if xmin <= tr.design.origin_xy_m[0] < xmax and ymin <= tr.design.origin_xy_m[1] < ymax
+        ]
+        crops += _write_crops(res, mine, the_crs, origin, units, crop_dir)
         t3 = time.perf_counter()
         scan_s += t2 - t1
         write_s += t3 - t2
@@ -441,4 +490,5 @@ def generate_scene(
         scan_s=scan_s,
         write_s=write_s,
         points_per_tile=counts,
+        crops=crops,
     )
