@@ -19,8 +19,13 @@ install-test: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 
 demo: install
-	$(BIN)/rampgis synth $(DEMO_OUT) --tiles 1 --seed 7
-	$(BIN)/rampgis measure $(DEMO_OUT)/ramp_demo.laz --json $(DEMO_OUT)/ramp_demo.json --plot $(DEMO_OUT)/ramp_demo.png
+	$(BIN)/rampgis synth $(DEMO_OUT) --tiles 1 --seed 7 --no-progress
+	mkdir -p $(DEMO_OUT)/records
+	for crop in $(DEMO_OUT)/crops/*.laz; do \
+	  name=$$(basename $$crop .laz); \
+	  $(BIN)/rampgis measure $$crop --json $(DEMO_OUT)/records/$$name.json \
+	    --plot $(DEMO_OUT)/records/$$name.png || exit 1; \
+	done
 
 test: install-test
 	$(BIN)/ruff check rampgis tests bench
