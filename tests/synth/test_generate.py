@@ -37,7 +37,7 @@ def feet(tmp_path_factory):
 
 def test_files_and_contents(feet):
     names = sorted(p.name for p in feet.out_dir.iterdir())
-    assert names == ["ramps.json", "tile_000.laz", "tile_000_unlabeled.laz", "truth.gpkg"]
+    assert names == ["crops", "ramps.json", "tile_000.laz", "tile_000_unlabeled.laz", "truth.gpkg"]
     lab = read_tile(feet.tiles[0])
     unl = read_tile(feet.unlabeled_tiles[0])
     assert lab.crs.to_epsg() == 2226 and np.isclose(lab.horizontal_unit_m, US_SURVEY_FOOT_M)
