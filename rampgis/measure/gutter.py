@@ -18,10 +18,12 @@ ramp's side edges extended (gutter slope along the curb).
 
 from __future__ import annotations
 
+import numpy as np
+
 from rampgis.measure.frame import RampFrame
 from rampgis.measure.landing import parallel_lines
 from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
-from rampgis.measure.params import MeasureParams
+from rampgis.measure.params import MeasureParams, surface_params
 from rampgis.measure.profile import Extension, extend_edge
 from rampgis.measure.result import Measurements
 from rampgis.units import inches_to_m, m_to_inches
@@ -49,8 +51,8 @@ def gutter_names(params: MeasureParams) -> list[str]:
 def find_gutter(index: PointIndex, frame: RampFrame, params: MeasureParams) -> Extension | None:
     """The gutter beyond the bottom edge P4-P3, or ``None`` without points there."""
     return extend_edge(index, frame.corner(4), frame.corner(3), frame.outward_bottom(), params,
-                       min_change=params.gutter_slope_break, common=True,
-                       unbroken_depth_m=UNBROKEN_GUTTER_M)
+                       min_change=params.gutter_slope_break, common=params.gutter_common,
+                       unbroken_depth_m=UNBROKEN_GUTTER_M, surface="gutter")
 
 
 def gutter_reference_lines(
@@ -63,8 +65,10 @@ def gutter_reference_lines(
                             start=1):
         out[f"F{i}"] = ref
     bottom = frame.edge(4, 3)
-    for i in range(len(gutter.fractions)):
-        out[f"G{i + 1}"] = RefLine(gutter.origin(i), gutter.far_point(i), start_bound=bottom)
+    for i, br in enumerate(gutter.breaks):
+        bound = bottom if br.start_m == 0.0 else None
+        out[f"G{i + 1}"] = RefLine(gutter.start_point(i), gutter.far_point(i),
+                                   start_bound=bound)
     return out
 
 
@@ -75,12 +79,16 @@ def road_reference_lines(
     lines, reasons = {}, {}
     for i, br in enumerate(gutter.breaks):
         name = f"H{i + 1}"
-        room = br.end_m - br.d_m
+        start_m = br.next_start_m if np.isfinite(br.next_start_m) else br.d_m
+        end_m = br.next_end_m if np.isfinite(br.next_end_m) else br.end_m
+        room = end_m - start_m
         if room < 0.5 * params.road_length_m:
-            reasons[name] = (f"only {m_to_inches(max(room, 0.0)):.0f} in of pavement beyond the "
-                             "gutter in the data")
+            what = ("before its next slope break" if end_m < br.end_m - params.step_m
+                    else "in the data")
+            reasons[name] = (f"only {m_to_inches(max(room, 0.0)):.0f} in of road surface beyond "
+                             f"the gutter {what}")
             continue
-        start = gutter.far_point(i)
+        start = gutter.origin(i) + start_m * gutter.outward
         lines[name] = RefLine(start, start + min(room, params.road_length_m) * gutter.outward)
     return lines, reasons
 
@@ -105,13 +113,14 @@ def measure_gutter(
     if gutter.truncated:
         caveat = (f"no slope break between gutter and road on every search: the gutter is "
                   f"taken as up to {m_to_inches(UNBROKEN_GUTTER_M):.0f} in deep there")
+    line_params = surface_params(params)
     for name, ref in refs.items():
-        if out.measure(index, ref, params, slope=name) is not None and caveat:
+        if out.measure(index, ref, line_params, slope=name) is not None and caveat:
             out.notes[name] = caveat
     lines, reasons = road_reference_lines(gutter, params)
     for name, reason in reasons.items():
         out.missing([name], reason)
     for name, ref in lines.items():
-        if out.measure(index, ref, params, slope=name) is not None and caveat:
+        if out.measure(index, ref, line_params, slope=name) is not None and caveat:
             out.notes[name] = caveat
     return gutter

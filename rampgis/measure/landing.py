@@ -11,6 +11,14 @@ form:
 * I lines run parallel to the top edge at 1/10, 5/10, 9/10 of the mean depth, between
   the center ramp's side edges extended: their slopes are I, their lengths the widths
   K (the paper's minimal landing: the ramp's width carried up).
+
+Where the ramp still rises past the corners' top edge (the search finds a first piece
+steeper than the landing, see :mod:`rampgis.measure.profile`) the J line and the depth
+L start where the ramp ends. A depth is only a number when the landing's end was seen:
+where the landing runs to the end of the data (the crop ends, or a gap in the points)
+L is ``None`` with that reason and the distance it is level for at least (before: that
+distance was reported as the depth, e.g. 79-111 in on 9 of the 13 measured real
+crops, with a note); its J, I and K lines still measure the part in the data.
 """
 
 from __future__ import annotations
@@ -19,13 +27,14 @@ import numpy as np
 
 from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
-from rampgis.measure.params import MeasureParams
-from rampgis.measure.profile import Extension, extend_edge
+from rampgis.measure.params import MeasureParams, surface_params
+from rampgis.measure.profile import Break, Extension, extend_edge
 from rampgis.measure.result import Measurements
 from rampgis.units import m_to_inches
 
 __all__ = [
     "landing_names",
+    "runs_past_reason",
     "find_landing",
     "parallel_lines",
     "landing_reference_lines",
@@ -39,16 +48,28 @@ def landing_names(params: MeasureParams) -> list[str]:
     return [f"{k}{i}" for k in "IJKL" for i in n]
 
 
+def runs_past_reason(br: Break) -> str:
+    """Why a depth is not known: the landing's end is not in the data.
+
+    >>> runs_past_reason(Break(d_m=2.0, z_m=0.0, found=False, slope_before=0.0, end_m=2.0))
+    'the landing runs past the crop: no slope break in the 79 in of data beyond the top edge'
+    """
+    where = "a gap in the points (occlusion)" if br.end_gap else "the crop"
+    return (f"the landing runs past {where}: no slope break in the "
+            f"{m_to_inches(br.end_m):.0f} in of data beyond the top edge")
+
+
 def find_landing(index: PointIndex, frame: RampFrame, params: MeasureParams) -> Extension | None:
     """The landing beyond the top edge P1-P2, or ``None`` without points there."""
     return extend_edge(index, frame.corner(1), frame.corner(2), frame.outward_top(), params,
-                       min_change=params.landing_slope_break)
+                       min_change=params.landing_slope_break, surface="landing")
 
 
 def parallel_lines(
     frame: RampFrame, ext: Extension, fractions, sides: tuple[tuple[int, int], tuple[int, int]]
 ) -> list[RefLine]:
-    """Lines parallel to the edge of *ext* at *fractions* of its mean depth.
+    """Lines parallel to the edge of *ext* at *fractions* of its mean extent (from the
+    mean start of the surface to its mean depth).
 
     Each runs between the two side edges of the center ramp, given as corner pairs
     (e.g. ``((4, 1), (3, 2))``), extended as far as needed.
@@ -56,9 +77,10 @@ def parallel_lines(
     (a0, a1), (b0, b1) = sides
     left, right = frame.edge(a0, a1), frame.edge(b0, b1)
     edge_dir = ext.near[1, :2] - ext.near[0, :2]
+    d0 = ext.mean_start_m
     out = []
     for f in fractions:
-        q = ext.near[0, :2] + f * ext.mean_depth_m * ext.outward
+        q = ext.near[0, :2] + (d0 + f * (ext.mean_depth_m - d0)) * ext.outward
         start = intersect(q, edge_dir, *left)
         end = intersect(q, edge_dir, *right)
         out.append(RefLine(start, end, start_bound=left, end_bound=right))
@@ -71,8 +93,10 @@ def landing_reference_lines(
     """Reference lines ``"I1"``.. (parallel to the top edge) and ``"J1"``.. (across it)."""
     out = {}
     top = frame.edge(1, 2)
-    for i in range(len(landing.fractions)):
-        out[f"J{i + 1}"] = RefLine(landing.origin(i), landing.far_point(i), start_bound=top)
+    for i, br in enumerate(landing.breaks):
+        bound = top if br.start_m == 0.0 else None
+        out[f"J{i + 1}"] = RefLine(landing.start_point(i), landing.far_point(i),
+                                   start_bound=bound)
     for i, ref in enumerate(parallel_lines(frame, landing, params.fractions,
                                            ((4, 1), (3, 2))), start=1):
         out[f"I{i}"] = ref
@@ -95,17 +119,19 @@ def measure_landing(
     except NotMeasurable as exc:
         out.missing(landing_names(params), str(exc))
         return landing
+    line_params = surface_params(params)
     for name, ref in refs.items():
         i = int(name[1:])
         if name[0] == "I":
-            out.measure(index, ref, params, slope=name, length=f"K{i}")
+            out.measure(index, ref, line_params, slope=name, length=f"K{i}")
             continue
         br = landing.breaks[i - 1]
-        note = None
-        if not br.found:
-            note = (f"lower bound: the landing runs to the end of the data "
-                    f"({m_to_inches(br.end_m):.0f} in beyond the top edge) without a slope break")
-        out.measure(index, ref, params, slope=name, length=f"L{i}", length_note=note)
+        if br.found:
+            out.measure(index, ref, line_params, slope=name, length=f"L{i}")
+            continue
+        if out.measure(index, ref, line_params, slope=name) is not None:
+            out.notes[name] = "measured over the part of the landing in the data"
+        out.missing([f"L{i}"], runs_past_reason(br))
     if landing.truncated:
         log_depths = np.round(m_to_inches(landing.depths_m), 1).tolist()
         out.notes.setdefault("landing", f"no slope break on every search; depths {log_depths} in")

@@ -16,12 +16,13 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from rampgis.errors import InputDataError
 from rampgis.units import inches_to_m
 
-__all__ = ["MeasureParams", "NEIGHBOURHOODS", "LINE_FITS", "BREAK_METHODS"]
+__all__ = ["MeasureParams", "NEIGHBOURHOODS", "LINE_FITS", "BREAK_METHODS", "surface_params"]
 
 #: Neighbourhood rules for a reference line: the paper's fixed count, or a strip whose
 #: half-width follows the local density.
@@ -31,9 +32,10 @@ NEIGHBOURHOODS = ("nearest", "strip")
 #: reference line's vertical plane with a tilt term across the strip.
 LINE_FITS = ("plane", "svd")
 
-#: Slope-break rules for the landing and gutter search: the paper's consecutive-slope
-#: monitor, or a continuous two-segment (hinge) fit of the height profile.
-BREAK_METHODS = ("paper", "hinge")
+#: Slope-break rules for the landing and gutter search: optimal piecewise-linear
+#: segmentation of the height profile, the paper's consecutive-slope monitor, or a
+#: continuous two-segment (hinge) fit.
+BREAK_METHODS = ("segments", "paper", "hinge")
 
 
 @dataclass(frozen=True)
@@ -85,12 +87,35 @@ class MeasureParams:
         Start of the search beyond the ramp edge (skips the break at the edge itself).
     max_search_m : float
         Farthest the landing and the gutter are searched for beyond the ramp edges.
-    break_method : {"hinge", "paper"}
+    break_method : {"segments", "hinge", "paper"}
         How the slope break is found (see :mod:`rampgis.measure.profile`).
+    min_segment_m : float
+        Shortest straight piece of a height profile (``"segments"``): shorter pieces
+        would let a few noisy points or a joint pass for a surface.
     landing_slope_break, gutter_slope_break : float
-        Smallest change of slope (fraction) that counts as the end of the landing (2 %:
-        gentle warps of a landing are not its end) and of the gutter (0.5 %: gutter and
-        road are planes that may differ little).
+        Smallest change of slope (fraction) that counts as the end of the landing
+        (2.5 %: warps of a landing between 2 % and level are not its end, as on the
+        real crop wdlndADA070324_r3 whose labelled landing runs over such a fold to a
+        step 40 in out; the synthetic landings end with a change of at least 3 %) and of
+        the gutter (0.5 %: gutter and road are planes that may differ little).
+    gutter_common : bool
+        ``True`` (default): one search over a corridor as wide as the ramp places the
+        gutter for every position (a pan of uniform width; on synthetic truth G errs
+        0.090 % mean, and per-position corridors scatter the break by +-3 in).
+        ``False``: one search per position, like the landing (meant for curved curb
+        returns; on the real crops neither is clearly better: wdlndADA070324_r3 H
+        2.6-3.0 % per position against 5.1-6.5 % common, ALA61_run9 H measured only
+        per position).
+    surface_neighbourhood : {"strip", "nearest"}
+        Neighbourhood of the lines on the landing, gutter and road (F to L):
+        ``"strip"`` (default) keeps them within ``strip_max_half_width_m`` of the line.
+        With the paper's 300-600 nearest points a 12-24 in gutter line reached up to
+        1 m sideways, into the flares, the curb face and the ramp's bottom (real crop
+        woodlandADA_r4: G2 fitted 0.4 in above the gutter's points).
+    surface_max_half_width_m : float
+        Widest half-width of those strips (12 in: a 10 in gutter line in a sparse
+        500 pts/m2 crop still rests on 20+ points; on synthetic truth G errs 0.093 %
+        mean with 12 in, 0.108 % with 8 in, 0.080 % with the unbounded 600 nearest).
     road_length_m : float
         Length of the road cross-slope lines H beyond the gutter.
     dws_band_m : float
@@ -114,17 +139,24 @@ class MeasureParams:
     profile_half_width_m: float = inches_to_m(4.0)
     lead_in_m: float = inches_to_m(2.0)
     max_search_m: float = inches_to_m(120.0)
-    break_method: str = "hinge"
-    landing_slope_break: float = 0.02
+    break_method: str = "segments"
+    min_segment_m: float = inches_to_m(4.0)
+    landing_slope_break: float = 0.025
     gutter_slope_break: float = 0.005
     road_length_m: float = inches_to_m(36.0)
     dws_band_m: float = inches_to_m(1.5)
+    surface_neighbourhood: str = "strip"
+    surface_max_half_width_m: float = inches_to_m(12.0)
+    gutter_common: bool = True
 
     def __post_init__(self) -> None:
         if self.neighbourhood not in NEIGHBOURHOODS:
             raise InputDataError(
                 f"neighbourhood must be one of {NEIGHBOURHOODS}, got {self.neighbourhood!r}"
             )
+        if self.surface_neighbourhood not in NEIGHBOURHOODS:
+            raise InputDataError(f"surface_neighbourhood must be one of {NEIGHBOURHOODS}, "
+                                 f"got {self.surface_neighbourhood!r}")
         if self.line_fit not in LINE_FITS:
             raise InputDataError(f"line_fit must be one of {LINE_FITS}, got {self.line_fit!r}")
         if self.break_method not in BREAK_METHODS:
@@ -138,6 +170,7 @@ class MeasureParams:
         positive = (
             "reject_m", "step_m", "profile_half_width_m", "max_search_m", "road_length_m",
             "dws_band_m", "strip_min_half_width_m", "landing_slope_break", "gutter_slope_break",
+            "min_segment_m", "surface_max_half_width_m",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -148,3 +181,15 @@ class MeasureParams:
             raise InputDataError("need 3 <= min_points <= n_nearest")
         if self.max_iter < 1:
             raise InputDataError("max_iter must be at least 1")
+
+
+def surface_params(params: MeasureParams) -> MeasureParams:
+    """*params* for the lines on the landing, gutter and road (``surface_neighbourhood``).
+
+    >>> surface_params(MeasureParams()).neighbourhood
+    'strip'
+    """
+    return dataclasses.replace(
+        params, neighbourhood=params.surface_neighbourhood,
+        strip_max_half_width_m=max(params.surface_max_half_width_m,
+                                   params.strip_min_half_width_m))

@@ -12,7 +12,23 @@ offset across the corridor), and the break is found in one of two ways:
     The paper's monitor: at each step the slope of the line from the first profile
     height to the projected end point; the search stops when two consecutive slopes
     differ by more than the slope-break threshold.
-``"hinge"`` (default)
+``"segments"`` (default)
+    The profile is cut into straight pieces by optimal partitioning
+    (:func:`rampgis.measure.segments.segment_profile`: exact dynamic programming, at
+    least ``min_segment_m`` per piece, outliers dropped, neighbours of one surface
+    merged) and the surface is read off the pieces (:func:`surface_from_segments`):
+
+    * the landing starts at the edge, or after a first piece that still rises like the
+      ramp (steeper than :data:`RAMP_TAIL_SLOPE` and by ``landing_slope_break`` more than
+      the next: the ramp's top lies beyond the corners' top edge), and ends where its
+      piece ends;
+    * the gutter starts at the edge, or after a first piece falling like the ramp's
+      bottom into the flow line (corners on the ramp side of the curb line); it ends
+      where its piece ends; the road starts after the next piece when that is a short
+      steep gutter lip (shorter than :data:`LIP_MAX_M`, :data:`LIP_MIN_CHANGE` steeper
+      or flatter than both neighbours) and runs on over the pieces whose slopes stay
+      within :data:`LIP_MIN_CHANGE` of its first (a crowned road bends gently).
+``"hinge"``
     A continuous two-segment line fit to every corridor point, ``z = a + b d +
     c max(0, d - k) + e lat`` (least squares over candidate breaks ``k`` on the step
     grid, refined to a tenth of a step; the ``lat`` term takes up the slope across the
@@ -25,7 +41,17 @@ offset across the corridor), and the break is found in one of two ways:
 
 The profile ends where the points do (the crop edge, or a gap of more than
 :data:`GAP_M`); a surface that runs to that end without a break is reported as
-truncated.
+truncated (``Break.found`` false, ``Profile.gap`` tells a gap from the crop's end).
+
+Measured effect of ``"segments"`` over ``"hinge"`` (21 real crops, geometry corners,
+``bench/bench_real_crops.py``): landing depths that had stopped on the ramp's own top
+(wdlndADA070324_r9 L2 12 in: the ramp still rose 3 % for 12 in past the top edge) or on
+a 2 %-to-level warp of the landing (wdlndADA070324_r3 L2 23 in, labelled landing 40 in)
+now run to the step that ends the landing; gutter widths moved from the hinge's
+smeared 10 in to the pan's 14-16 in on SF1_19_run3_1_Left_gnd_3_6 (hand label: 14 in),
+and the road lines start beyond the gutter lip instead of on it. On synthetic truth
+(true corners, 60 seeds) the accuracy of every feature stays within the targets; see
+the tables in the module docstring of :mod:`rampgis.measure.gutter`.
 """
 
 from __future__ import annotations
@@ -37,6 +63,8 @@ import numpy as np
 
 from rampgis.measure.lines import PointIndex
 from rampgis.measure.params import MeasureParams
+from rampgis.measure.segments import Segment, hinge_fit, segment_profile
+from rampgis.units import inches_to_m
 
 __all__ = [
     "GAP_M",
@@ -46,7 +74,11 @@ __all__ = [
     "height_profile",
     "hinge_fit",
     "find_break",
+    "surface_from_segments",
     "extend_edge",
+    "RAMP_TAIL_SLOPE",
+    "LIP_MAX_M",
+    "LIP_MIN_CHANGE",
 ]
 
 #: A gap in the corridor longer than this (metres) ends the profile.
@@ -55,6 +87,15 @@ GAP_M = 0.1
 F_MIN = 25.0
 #: Fewest points on either side of a hinge.
 MIN_SIDE_POINTS = 8
+#: A first piece steeper than this (rising onto the landing, or falling into the flow
+#: line) is still the ramp when the corners' edge is placed short of the ramp's end.
+RAMP_TAIL_SLOPE = 0.03
+#: Longest gutter lip (the short steep transition between gutter pan and road).
+LIP_MAX_M = inches_to_m(10.0)
+#: Least slope difference of a lip to both the gutter and the road.
+LIP_MIN_CHANGE = 0.02
+#: A first piece ending farther than this from the edge is the surface itself.
+START_WINDOW_M = inches_to_m(24.0)
 
 
 @dataclass(frozen=True)
@@ -65,6 +106,7 @@ class Profile:
     lat: np.ndarray
     z: np.ndarray
     end_m: float
+    gap: bool = False
 
     def __len__(self) -> int:
         return len(self.d)
@@ -87,6 +129,14 @@ class Break:
         Signed profile slopes before and after the break (``nan`` when not found).
     end_m : float
         Where the profile's points end.
+    start_m : float
+        Where the surface starts (0: on the edge; more where the ramp runs past it).
+    next_start_m, next_end_m : float
+        Extent of the surface beyond the break (the road beyond a gutter, past its
+        lip); ``nan`` where not known.
+    end_gap : bool
+        Whether the profile ended at a gap in the points (occlusion) rather than at the
+        end of the data.
     """
 
     d_m: float
@@ -95,6 +145,10 @@ class Break:
     slope_before: float
     slope_after: float = float("nan")
     end_m: float = float("nan")
+    start_m: float = 0.0
+    next_start_m: float = float("nan")
+    next_end_m: float = float("nan")
+    end_gap: bool = False
 
     def z_at(self, d_m: float) -> float:
         """Surface height at distance *d_m*, extrapolated along the slope before."""
@@ -132,43 +186,7 @@ def height_profile(
     if len(gaps):
         stop = gaps[0] + 1
         d, lat, z = d[:stop], lat[:stop], z[:stop]
-    return Profile(d=d, lat=lat, z=z, end_m=float(d[-1]))
-
-
-def hinge_fit(
-    d: np.ndarray, z: np.ndarray, knots: np.ndarray, lat: np.ndarray | None = None
-) -> tuple[int, np.ndarray, float]:
-    """Best continuous two-segment fit ``z = a + b d + c max(0, d - k) [+ e lat]``.
-
-    Returns ``(index of the best knot, (a, b, c[, e]), its residual sum of squares)``;
-    vectorised over *knots* through the normal equations.
-
-    >>> d = np.linspace(0, 2, 201)
-    >>> z = np.where(d < 1.2, 0.01 * d, 0.012 + 0.06 * (d - 1.2))
-    >>> k, coef, sse = hinge_fit(d, z, np.linspace(0.2, 1.8, 17))
-    >>> round(float(np.linspace(0.2, 1.8, 17)[k]), 2), (np.round(coef, 4) + 0.0).tolist()
-    (1.2, [0.0, 0.01, 0.05])
-    """
-    base = [np.ones_like(d), d] + ([lat] if lat is not None else [])
-    b = np.column_stack(base)  # (n, q): the columns shared by every knot
-    h = np.maximum(0.0, d[None, :] - knots[:, None])  # (k, n)
-    nk, q = len(knots), b.shape[1]
-    xtx = np.empty((nk, q + 1, q + 1))
-    xtx[:, :q, :q] = b.T @ b
-    hb = h @ b  # (k, q)
-    xtx[:, :q, q] = hb
-    xtx[:, q, :q] = hb
-    xtx[:, q, q] = np.einsum("kn,kn->k", h, h)
-    xtz = np.empty((nk, q + 1))
-    xtz[:, :q] = b.T @ z
-    xtz[:, q] = h @ z
-    coef = np.linalg.solve(xtx + 1e-12 * np.eye(q + 1), xtz[..., None])[..., 0]
-    # residual sum of squares without forming predictions: z'z - 2 c'X'z + c'X'X c
-    sse = z @ z - 2 * np.einsum("ki,ki->k", coef, xtz) + np.einsum(
-        "ki,kij,kj->k", coef, xtx, coef)
-    k = int(np.argmin(sse))
-    order = [0, 1, q] + list(range(2, q))  # (a, b, c[, e])
-    return k, coef[k][order], float(max(sse[k], 0.0))
+    return Profile(d=d, lat=lat, z=z, end_m=float(d[-1]), gap=bool(len(gaps)))
 
 
 def _line_fit(d: np.ndarray, z: np.ndarray, lat: np.ndarray) -> tuple[np.ndarray, float]:
@@ -238,10 +256,55 @@ def _paper_break(
                  slope_after=float(slopes[j + 1]))
 
 
-def find_break(profile: Profile, z0: float, params: MeasureParams, min_change: float) -> Break:
+def surface_from_segments(segs: list[Segment], surface: str, min_change: float,
+                          end_m: float, min_len_m: float = 0.0) -> Break | None:
+    """The landing or gutter (*surface*) and what lies beyond it, from profile pieces.
+
+    See the module docstring for the rules; a first piece shorter than *min_len_m*
+    (its boundary refined towards the edge: the ramp's end or the flow line just
+    beyond the corners' edge) is skipped too. ``found`` is false when the surface's
+    piece is the last one (it runs to *end_m*).
+
+    >>> segs = [Segment(0.05, 0.3, 0.0, -0.06, 50), Segment(0.3, 0.8, -0.03, 0.04, 90),
+    ...         Segment(0.8, 0.95, -0.1, 0.15, 30), Segment(0.95, 2.0, 0.04, 0.02, 200)]
+    >>> br = surface_from_segments(segs, "gutter", 0.005, 2.0)
+    >>> br.start_m, br.d_m, br.next_start_m, br.next_end_m
+    (0.3, 0.8, 0.95, 2.0)
+    """
+    if not segs:
+        return None
+    k = 0
+    if len(segs) > 1 and segs[0].d1_m <= START_WINDOW_M:
+        first, second = segs[0].slope, segs[1].slope
+        if surface == "landing":
+            tail = first >= RAMP_TAIL_SLOPE and first - second >= min_change
+        else:
+            tail = first <= -RAMP_TAIL_SLOPE and second - first >= min_change
+        k = 1 if tail or segs[0].length_m < min_len_m else 0
+    s = segs[k]
+    start = s.d0_m if k else 0.0
+    if k + 1 >= len(segs):
+        return Break(d_m=end_m, z_m=s.z_at(end_m), found=False, slope_before=s.slope,
+                     end_m=end_m, start_m=start)
+    j = k + 1
+    if j + 1 < len(segs) and segs[j].length_m <= LIP_MAX_M and min(
+            abs(segs[j].slope - s.slope), abs(segs[j].slope - segs[j + 1].slope)
+    ) >= LIP_MIN_CHANGE:
+        j += 1
+    last = j  # the road runs on over pieces within LIP_MIN_CHANGE of its first slope
+    while last + 1 < len(segs) and abs(segs[last + 1].slope - segs[j].slope) < LIP_MIN_CHANGE:
+        last += 1
+    return Break(d_m=s.d1_m, z_m=s.z_at(s.d1_m), found=True, slope_before=s.slope,
+                 slope_after=segs[k + 1].slope, end_m=end_m, start_m=start,
+                 next_start_m=segs[j].d0_m, next_end_m=segs[last].d1_m)
+
+
+def find_break(profile: Profile, z0: float, params: MeasureParams, min_change: float,
+               surface: str = "landing") -> Break:
     """End of the surface along *profile* (``z0``: height at the ramp edge, ``d = 0``).
 
-    *min_change* is the smallest change of slope (fraction) that counts as a break.
+    *min_change* is the smallest change of slope (fraction) that counts as a break;
+    *surface* (``"landing"`` or ``"gutter"``) picks the rules of ``"segments"``.
 
     A profile without a break gives ``found=False`` at the profile's end, its height
     from a straight-line fit.
@@ -250,12 +313,21 @@ def find_break(profile: Profile, z0: float, params: MeasureParams, min_change: f
     if len(d) == 0:
         return Break(d_m=profile.end_m, z_m=z0, found=False, slope_before=0.0,
                      end_m=profile.end_m)
-    if params.break_method == "paper":
+    if params.break_method == "segments":
+        segs = segment_profile(d, z, profile.lat, step_m=params.step_m,
+                               min_len_m=params.min_segment_m, min_change=min_change,
+                               reject_m=params.reject_m)
+        br = surface_from_segments(segs, surface, min_change, profile.end_m,
+                                   params.min_segment_m)
+        if br is not None:
+            return br
+    elif params.break_method == "paper":
         br = _paper_break(d, z, z0, params, min_change)
     else:
         br = _hinge_break(d, z, profile.lat, params, min_change)
     if br is not None:
-        return dataclasses.replace(br, end_m=profile.end_m)
+        return dataclasses.replace(br, end_m=profile.end_m, next_start_m=br.d_m,
+                                   next_end_m=profile.end_m)
     if len(d) >= 3:
         (a, b, _), _ = _line_fit(d, z, profile.lat)
     else:
@@ -293,6 +365,15 @@ class Extension:
     def far_point(self, i: int) -> np.ndarray:
         """Plan end of search *i*."""
         return self.origin(i) + self.breaks[i].d_m * self.outward
+
+    def start_point(self, i: int) -> np.ndarray:
+        """Plan start of the surface on search *i* (the origin unless the ramp runs past
+        the edge there)."""
+        return self.origin(i) + self.breaks[i].start_m * self.outward
+
+    @property
+    def mean_start_m(self) -> float:
+        return float(np.mean([b.start_m for b in self.breaks]))
 
     @property
     def depths_m(self) -> np.ndarray:
@@ -335,6 +416,7 @@ def extend_edge(
     min_change: float,
     unbroken_depth_m: float | None = None,
     common: bool = False,
+    surface: str = "landing",
 ) -> Extension | None:
     """Search beyond the edge *left_corner*-*right_corner* until the surface slope breaks.
 
@@ -343,7 +425,8 @@ def extend_edge(
     single search over a corridor as wide as the edge (a surface of uniform depth
     along the edge, such as a gutter pan: many more points to place a gentle break)
     serves every position. Where a search finds no break, its end is the end of the
-    data, or *unbroken_depth_m* when that is nearer. Returns ``None`` when a search has
+    data, or *unbroken_depth_m* when that is nearer. *surface* (``"landing"`` or
+    ``"gutter"``) is passed to :func:`find_break`. Returns ``None`` when a search has
     too few points.
     """
     near = np.vstack([left_corner, right_corner]).astype(np.float64)
@@ -359,9 +442,11 @@ def extend_edge(
         prof = height_profile(index, origin[:2], e, params, half_width)
         if len(prof) < 2 * MIN_SIDE_POINTS:
             return None
-        br = find_break(prof, float(origin[2]), params, min_change)
+        br = find_break(prof, float(origin[2]), params, min_change, surface)
+        br = dataclasses.replace(br, end_gap=prof.gap)
         if not br.found and unbroken_depth_m is not None and br.d_m > unbroken_depth_m:
-            br = dataclasses.replace(br, d_m=unbroken_depth_m, z_m=br.z_at(unbroken_depth_m))
+            br = dataclasses.replace(br, d_m=unbroken_depth_m, z_m=br.z_at(unbroken_depth_m),
+                                     next_start_m=unbroken_depth_m, next_end_m=br.end_m)
         breaks.append(br)
     if common:
         breaks = breaks * len(params.fractions)

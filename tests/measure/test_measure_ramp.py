@@ -53,10 +53,11 @@ def test_paper_svd_line_on_the_running_slope(planar_ramp):
         assert m.values[f"A{i}"] == pytest.approx(planar_ramp.truth[f"A{i}"], abs=SLOPE_TOL)
 
 
-def test_paper_break_finds_the_landing_roughly(planar_ramp):
+def test_paper_break_gives_a_number_or_a_reason(planar_ramp):
     m = measure_ramp(planar_ramp.xyz, planar_ramp.corners, labels=planar_ramp.labels,
                      params=MeasureParams(break_method="paper"))
-    assert all(m.values[f"L{i}"] is not None for i in (1, 2, 3))
+    for i in (1, 2, 3):
+        assert m.values[f"L{i}"] is not None or m.notes[f"L{i}"], i
 
 
 def test_slopes_are_unsigned(ramp_maker):
@@ -132,11 +133,11 @@ def test_crop_without_landing_or_road(ramp_maker):
     assert m.values["A2"] is not None
 
 
-def test_landing_to_the_crop_edge_is_a_lower_bound(ramp_maker):
+def test_landing_running_past_the_crop_is_not_a_number(ramp_maker):
     r = ramp_maker(seed=8, landing_depth=1.0, landing_room=0.0, beyond=0.0)
     m = measure_ramp(r.xyz, r.corners, labels=r.labels)
-    assert m.values["L2"] is not None and m.values["L2"] <= r.truth["L2"] + 0.5
-    assert "lower bound" in m.notes["L2"]
+    assert m.values["L2"] is None
+    assert "runs past" in m.notes["L2"]
 
 
 def test_sparse_cloud_is_not_measured_rather_than_guessed(ramp_maker):
