@@ -20,9 +20,16 @@ from rampgis.geometry.edges import CENTER, LEFT, RIGHT, edge_line, side_separato
 from rampgis.geometry.edges import sblf_kwargs as _sblf_kwargs
 from rampgis.geometry.lines import Line2D
 from rampgis.geometry.params import GeometryParams
+from rampgis.geometry.plane_corners import plane_outline
 from rampgis.geometry.planes import Plane
 from rampgis.geometry.qc import CornerAngleStats, QCResult, judge, surface_density
-from rampgis.geometry.refine import COMPONENT_NAMES, component_index, fit_planes, refine_components
+from rampgis.geometry.refine import (
+    COMPONENT_NAMES,
+    component_index,
+    extract_coresets,
+    fit_planes,
+    refine_components,
+)
 from rampgis.segment.labels import Component, LabeledRamp
 
 __all__ = ["RampGeometry", "analyze_ramp", "requalify", "geometry_from_points"]
@@ -101,6 +108,20 @@ def _frame(separators: dict[str, Line2D], center: Plane | None
     return np.array([v[1], -v[0]]), v, reasons
 
 
+def _paper_corners(xyz: np.ndarray, comp: np.ndarray, params: GeometryParams
+                   ) -> tuple[dict[str, Line2D], np.ndarray, list[str]]:
+    """The paper's separators (SBLF), edges and hull corners."""
+    separators, reasons = side_separators(xyz[:, :2], comp, **_sblf_kwargs(params))
+    for which in ("bottom", "top"):
+        try:
+            separators[which] = edge_line(xyz, comp, separators, which,
+                                          **_sblf_kwargs(params))
+        except GeometryError as exc:
+            reasons.append(str(exc))
+    corners_xy, more = find_corners(xyz[:, :2], comp, separators)
+    return separators, corners_xy, reasons + more
+
+
 def geometry_from_points(
     xyz: np.ndarray,
     labels: np.ndarray,
@@ -113,7 +134,20 @@ def geometry_from_points(
     labels = np.asarray(labels)
     has_warning = bool((labels == Component.WARNING).any())
     tree = cKDTree(xyz)
-    ref = refine_components(xyz, component_index(labels), params, tree=tree)
+    comp_in = component_index(labels)
+    outline = None
+    pre = None
+    if params.corner_method == "planes":
+        cores, reasons0 = extract_coresets(xyz, comp_in, params)
+        core_planes, more = fit_planes(xyz, cores)
+        pre = (cores, core_planes, reasons0 + more)
+        outline = plane_outline(
+            xyz, labels, comp_in, core_planes, band_m=params.edge_band_m,
+            guard_m=params.edge_guard_m, inset_m=params.edge_inset_m,
+            max_cost_gap=params.edge_max_cost_gap, min_points=params.min_points_per_component,
+            max_points=params.max_sblf_points, random_state=params.random_state)
+    ref = refine_components(xyz, comp_in, params, tree=tree, coresets=pre,
+                            bottom=outline.separators.get("bottom") if outline else None)
     comp, reasons = ref.comp, list(ref.reasons)
     for k, name in COMPONENT_NAMES.items():
         n_k = int((comp == k).sum())
@@ -124,16 +158,16 @@ def geometry_from_points(
                                       if (comp == k).sum() >= 3})
     reasons += more
     planes = {COMPONENT_NAMES[k]: p for k, p in planes_k.items()}
-    separators, more = side_separators(xyz[:, :2], comp, **_sblf_kwargs(params))
-    reasons += more
-    for which in ("bottom", "top"):
-        try:
-            separators[which] = edge_line(xyz, comp, separators, which,
-                                          **_sblf_kwargs(params))
-        except GeometryError as exc:
-            reasons.append(str(exc))
-    corners_xy, more = find_corners(xyz[:, :2], comp, separators)
-    reasons += more
+    if outline is not None and not outline.reasons:
+        separators, corners_xy = dict(outline.separators), outline.corners_xy
+    else:
+        if outline is not None:
+            reasons += [f"{r} (the paper's corners are used)" for r in outline.reasons]
+        separators, corners_xy, more = _paper_corners(xyz, comp, params)
+        reasons += more
+        if outline is not None:
+            found = np.isfinite(outline.corners_xy).all(axis=1)
+            corners_xy[found] = outline.corners_xy[found]
     corners = lift_corners(corners_xy, xyz)
     u_hat, v_hat, more = _frame(separators, planes.get("center"))
     reasons += more

@@ -53,8 +53,23 @@ class GeometryParams:
     min_density_pts_m2 : float
         Surface density (coreset points per m² of their plane-projected convex hulls)
         below which a ramp fails quality control. The paper does not publish its
-        threshold; 500 pts/m² leaves about 12 points in the 3 in ball of the local
-        normal check and 300 points in a 0.6 m² patch for the reference line fits.
+        threshold. Evidence (``bench/bench_geometry.py --density-table 10``: synthetic
+        crops, 3 mm noise, plane-edge corners, end-to-end ``measure_ramp`` MAE against
+        the designed values; slopes in percent points, lengths in inches)::
+
+            pts/m2    A     B     D     E     I     J     C     K     L   P1-P4 err in
+              100  0.08  0.30  0.16  0.20    -     -   1.15    -     -     1.61
+              200  0.05  0.17  0.10  0.10  0.07  0.10  1.05  1.65  3.01   1.18
+              300  0.02  0.10  0.09  0.08  0.07  0.04  0.96  1.86  4.71   1.09
+              500  0.03  0.08  0.06  0.07  0.06  0.04  1.28  1.46  0.82   1.07
+             1000  0.02  0.08  0.07  0.08  0.05  0.03  0.62  0.60  0.74   0.69
+             1500  0.02  0.08  0.07  0.06  0.04  0.04  0.71  1.04  0.65   0.62
+
+        Below 500 pts/m² the landing depth error (L) grows four- to six-fold and the
+        landing is sometimes not measured at all; the slopes stay within 0.15 pct
+        points from 300 pts/m² up. 500 pts/m² is kept (it also leaves about 12 points
+        in the 3 in ball of the local-normal check). The widths (C, K) miss the
+        0.5 in target at every density: that error is not a density effect.
     max_edge_parallel_deg : float
         Largest angle between the top (P1-P2) and bottom (P4-P3) edges.
     max_corner_angle_dev_deg : float
@@ -80,6 +95,22 @@ class GeometryParams:
         evidence either way; isolation forest and DBSCAN deal with sparse points).
     random_state : int
         Seed of every randomised step (subsampling, isolation forest).
+    corner_method : {"planes", "paper"}
+        ``"planes"`` (default): every edge is the boundary between two fitted planes
+        (:mod:`rampgis.geometry.plane_corners`); ``"paper"``: SBLF separators crossed
+        with the convex hull of the refined components, P5 / P6 the flare points
+        farthest from the separators (the paper's method, kept for comparison).
+    edge_band_m : float
+        Half-width of the band of points around an edge in which the planes on its
+        two sides are compared (``"planes"`` only).
+    edge_guard_m : float
+        Points nearer than this to an edge are not used to fit the planes beside it.
+    edge_inset_m : float
+        Edges are fitted this far in from their corners, where a third surface begins.
+    edge_max_cost_gap : float
+        A side edge is the intersection of the center and flare planes when that line
+        explains the band's points within this cost of the best break line (squared
+        residuals in units of the planes' scales); else the break line.
     """
 
     ocsvm_nu: float = 0.7
@@ -102,3 +133,13 @@ class GeometryParams:
     local_normal_max_neighbours: int = 48
     min_local_points: int = 6
     random_state: int = 0
+    corner_method: str = "planes"
+    edge_band_m: float = 0.25
+    edge_guard_m: float = 0.05
+    edge_inset_m: float = 0.08
+    edge_max_cost_gap: float = 30.0
+
+    def __post_init__(self) -> None:
+        if self.corner_method not in ("planes", "paper"):
+            raise ValueError(f"corner_method must be 'planes' or 'paper', got "
+                             f"{self.corner_method!r}")

@@ -24,12 +24,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
+from sklearn.ensemble import IsolationForest
 
 from rampgis.errors import GeometryError
 from rampgis.geometry.coreset import ocsvm_coreset
 from rampgis.geometry.edges import CENTER, LEFT, RIGHT, edge_line, side_separators
 from rampgis.geometry.edges import sblf_kwargs as _sblf_kwargs
-from rampgis.geometry.iforest import isolation_outliers
 from rampgis.geometry.lines import Line2D
 from rampgis.geometry.params import GeometryParams
 from rampgis.geometry.planes import Plane, batched_normals, fit_plane_robust
@@ -249,9 +249,12 @@ def isolation_filter(
         if len(idx) < 2:
             continue
         x = _canonical_frame(xyz[idx])
-        bad = isolation_outliers(x, contamination=params.iforest_contamination,
-                                 n_trees=params.iforest_trees,
-                                 random_state=params.random_state)
+        forest = IsolationForest(
+            n_estimators=params.iforest_trees,
+            contamination=params.iforest_contamination,
+            random_state=params.random_state,
+        )
+        bad = forest.fit_predict(x) == -1
         out[idx[bad]] = -1
     return out
 
@@ -327,30 +330,42 @@ def refine_components(
     params: GeometryParams = GeometryParams(),
     *,
     tree: cKDTree | None = None,
+    coresets: tuple[dict[int, np.ndarray], dict[int, Plane], list[str]] | None = None,
+    bottom: Line2D | None = None,
 ) -> Refinement:
     """Algorithm 1: refine the visual components into geometric ones.
+
+    Parameters
+    ----------
+    coresets : (masks, planes, reasons), optional
+        Steps (A) and the coreset planes, when already computed.
+    bottom : Line2D, optional
+        Bottom edge for the quadrant check (step D); found by SBLF when not given.
 
     Never raises for bad geometry: a step that cannot run is skipped and says why in
     ``reasons``.
     """
     xyz = np.asarray(xyz, dtype=np.float64)
     t = params.plane_distance_m
-    cores, reasons = extract_coresets(xyz, comp, params)
-    planes, more = fit_planes(xyz, cores)
-    reasons += more
+    if coresets is None:
+        cores, reasons = extract_coresets(xyz, comp, params)
+        planes, more = fit_planes(xyz, cores)
+        reasons += more
+    else:
+        cores, planes, reasons = coresets[0], coresets[1], list(coresets[2])
     centroids = {k: xyz[cores[k]].mean(axis=0) for k in planes}
     stages: dict[str, np.ndarray] = {"input": comp.copy()}
     cur = reassign_to_planes(xyz, planes, t)
     stages["planes"] = cur
     cur = cross_filter(xyz, cur, planes, centroids, tol=t)
     stages["half_spaces"] = cur
-    bottom = None
     if CENTER in planes:
-        seps, _ = side_separators(xyz[:, :2], cur, **_sblf_kwargs(params))
-        try:
-            bottom = edge_line(xyz, cur, seps, "bottom", **_sblf_kwargs(params))
-        except GeometryError as exc:
-            reasons.append(f"quadrant check skipped: {exc}")
+        if bottom is None:
+            seps, _ = side_separators(xyz[:, :2], cur, **_sblf_kwargs(params))
+            try:
+                bottom = edge_line(xyz, cur, seps, "bottom", **_sblf_kwargs(params))
+            except GeometryError as exc:
+                reasons.append(f"quadrant check skipped: {exc}")
         if bottom is not None:
             cur = quadrant_filter(xyz, cur, bottom, planes[CENTER], centroids[CENTER], tol=t)
     else:

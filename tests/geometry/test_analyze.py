@@ -18,6 +18,8 @@ from rampgis.geometry import (
 )
 from rampgis.io import read_tile
 from rampgis.segment.labels import LabeledRamp
+from rampgis.synth.crop import sample_ramp_crop
+from rampgis.units import m_to_inches
 
 
 @pytest.fixture(scope="module")
@@ -26,14 +28,52 @@ def small_geometry(small_ramp):
     return geometry_from_points(ramp.xyz_m, ramp.labels)
 
 
-def test_synthetic_corners_near_truth(small_ramp, small_geometry, corners_of):
+@pytest.fixture(scope="module")
+def accuracy_cases():
+    """Six synthetic ramps (both kinds, warps, bulges, with and without a warning
+    surface) at 800 pts/m2, analysed with the default (plane-edge) corners."""
+    out = []
+    for seed in (0, 3, 5, 8, 14, 17):
+        ramp, truth = sample_ramp_crop(seed=seed, density_pts_m2=800.0)
+        out.append((analyze_ramp(ramp), truth))
+    return out
+
+
+def test_plane_corners_accurate_on_synthetic_ramps(accuracy_cases, corners_of):
+    err_in = np.array([m_to_inches(np.linalg.norm(g.corners_m[:, :2] - corners_of(t)[:, :2],
+                                                  axis=1)) for g, t in accuracy_cases])
+    assert np.isfinite(err_in).all()
+    # measured (bench/bench_geometry.py, 1500 pts/m2): mean 0.7 in, max 3.2 in for P1-P4
+    assert err_in[:, :4].mean() < 1.0, err_in
+    assert err_in[:, :4].max() < 3.0, err_in
+    assert np.median(err_in[:, 4:]) < 1.5, err_in
+    assert all(g.qc.passed for g, _ in accuracy_cases), [g.qc.reasons for g, _ in accuracy_cases]
+
+
+def test_paper_corners_remain_selectable(small_ramp, corners_of):
+    ramp, truth = small_ramp
+    g = geometry_from_points(ramp.xyz_m, ramp.labels, GeometryParams(corner_method="paper"))
+    err = np.linalg.norm(g.corners_m[:4, :2] - corners_of(truth)[:4, :2], axis=1)
+    assert np.isfinite(err).all() and err.max() < 0.7
+    with pytest.raises(ValueError, match="corner_method"):
+        GeometryParams(corner_method="hull")
+
+
+def test_analysis_is_deterministic(small_ramp, small_geometry):
+    ramp, _ = small_ramp
+    again = geometry_from_points(ramp.xyz_m.copy(), ramp.labels.copy())
+    assert np.array_equal(again.corners_m, small_geometry.corners_m)
+    assert np.array_equal(again.labels, small_geometry.labels)
+    assert again.qc.reasons == small_geometry.qc.reasons
+
+
+def test_synthetic_geometry_shape(small_ramp, small_geometry, corners_of):
     _, truth = small_ramp
     g = small_geometry
     err = np.linalg.norm(g.corners_m[:, :2] - corners_of(truth)[:, :2], axis=1)
     assert np.isfinite(g.corners_m).all()
-    # loose bounds: see bench/bench_geometry.py for the measured accuracy
-    assert err[:4].max() < 0.35, err
-    assert err[4:].max() < 0.45, err
+    assert err[:4].max() < 0.08, err  # 600 pts/m2
+    assert err[4:].max() < 0.12, err
     assert set(g.planes) == {"center", "left", "right"}
     assert set(g.separators) == {"left", "right", "bottom", "top"}
     assert np.isin(g.labels, (0, 120, 122, 123)).all()

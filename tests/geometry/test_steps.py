@@ -9,7 +9,6 @@ from sklearn.svm import OneClassSVM
 from rampgis.errors import GeometryError
 from rampgis.geometry.coreset import _decision, ocsvm_coreset, rbf_gamma
 from rampgis.geometry.corners import find_corners, hull_crossings, ramp_axis
-from rampgis.geometry.iforest import isolation_outliers
 from rampgis.geometry.lines import Line2D
 from rampgis.geometry.params import GeometryParams
 from rampgis.geometry.planes import Plane, batched_normals, fit_plane, fit_plane_robust
@@ -23,6 +22,7 @@ from rampgis.geometry.qc import (
 from rampgis.geometry.refine import (
     component_index,
     cross_filter,
+    isolation_filter,
     largest_cluster_filter,
     local_normal_filter,
     quadrant_filter,
@@ -74,10 +74,12 @@ def test_coreset_is_interior_and_decision_matches_sklearn(rng):
     assert np.allclose(_decision(m, x, g), m.decision_function(x), atol=1e-4)
 
 
-def test_isolation_forest_flags_far_points(rng):
+def test_isolation_filter_unassigns_far_points(rng):
     x = np.r_[rng.normal(0, 1, (400, 3)), [[9.0, 9.0, 9.0], [-9.0, 8.0, 0.0]]]
-    out = isolation_outliers(x, contamination=0.01)
-    assert out[-2:].all() and out.sum() == int(np.ceil(0.01 * len(x)))
+    comp = np.zeros(len(x), dtype=int)  # all center ramp
+    out = isolation_filter(x, comp, GeometryParams(iforest_contamination=0.01))
+    assert (out[-2:] == -1).all()
+    assert (out == -1).sum() == int(np.ceil(0.01 * len(x)))
 
 
 def test_component_index_joins_warning_surface():
