@@ -92,7 +92,8 @@ def run(seeds, params, corners_from: str, rules, density: float = 1500.0):
         t2 = time.perf_counter()
         t_geom += t1 - t0
         t_meas += t2 - t1
-        v = judge(m.values, rules, qc_pass=qc_pass, qc_reasons=reasons)
+        v = judge(m.values, rules, qc_pass=qc_pass, qc_reasons=reasons,
+                  lower_bounds=m.lower_bounds)
         qc_failed += v.status == "qc_failed"
         agree += v.status == truth.verdict.status
         danger += dangerous(v, truth, rules)

@@ -132,6 +132,7 @@ def measure_landing(
         if out.measure(index, ref, line_params, slope=name) is not None:
             out.notes[name] = "measured over the part of the landing in the data"
         out.missing([f"L{i}"], runs_past_reason(br))
+        out.lower_bounds[f"L{i}"] = float(m_to_inches(max(br.end_m - br.start_m, 0.0)))
     if landing.truncated:
         log_depths = np.round(m_to_inches(landing.depths_m), 1).tolist()
         out.notes.setdefault("landing", f"no slope break on every search; depths {log_depths} in")

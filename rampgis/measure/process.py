@@ -60,7 +60,7 @@ def process_ramp(
     meas = None
     if geom.qc.passed:
         meas = measure_ramp(ramp.xyz_m, geom.corners_m, labels=ramp.labels, params=params)
-        verdict = judge(meas.values, rs, qc_pass=True)
+        verdict = judge(meas.values, rs, qc_pass=True, lower_bounds=meas.lower_bounds)
     else:
         log.info("%s: not measured, QC failed: %s", ramp.source, "; ".join(geom.qc.reasons))
         verdict = judge({}, rs, qc_pass=False, qc_reasons=geom.qc.reasons)

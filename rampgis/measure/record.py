@@ -99,9 +99,11 @@ def build_record(
         values = {k: None for k in SUBFEATURES}
         notes = {k: reason for k in SUBFEATURES}
         lines = {}
+        bounds = {}
     else:
         values = {k: _round(measurements.values.get(k), VALUE_DECIMALS) for k in SUBFEATURES}
         notes = dict(measurements.notes)
+        bounds = {k: _round(v, VALUE_DECIMALS) for k, v in measurements.lower_bounds.items()}
         lines = {k: _to_crs(ramp, v) for k, v in measurements.lines.items()}
     corners = {}
     corners_m = getattr(geometry, "corners_m", None)
@@ -120,6 +122,7 @@ def build_record(
         "review_features": list(verdict.review_features),
         "reasons": list(verdict.reasons),
         "notes": notes,
+        "lower_bounds": bounds,
         "lines": lines,
         "source": ramp.source,
         "crs": _crs_name(ramp),

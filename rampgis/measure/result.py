@@ -51,6 +51,10 @@ class Measurements:
         Why a value is ``None`` (or a caveat on a value, e.g. a lower bound).
     regions : dict of str to (4, 3) ndarray
         Outlines found on the way (``"landing"``, ``"gutter"``), local metres.
+    lower_bounds : dict of str to float
+        For a length that is ``None`` because its end is not in the data (a landing that
+        runs past the crop), the length the data does show, in inches: the true value is
+        at least this. :func:`rampgis.rules.judge` uses it only to pass a minimum.
     """
 
     values: dict[str, float | None] = field(default_factory=dict)
@@ -58,6 +62,7 @@ class Measurements:
     n_points: dict[str, int] = field(default_factory=dict)
     notes: dict[str, str] = field(default_factory=dict)
     regions: dict[str, np.ndarray] = field(default_factory=dict)
+    lower_bounds: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def empty(cls, names) -> Measurements:

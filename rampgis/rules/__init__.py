@@ -206,6 +206,7 @@ def judge(
     *,
     qc_pass: bool = True,
     qc_reasons: Iterable[str] = (),
+    lower_bounds: Mapping[str, float] | None = None,
 ) -> Verdict:
     """Judge form values (percent, inches) against *rules*.
 
@@ -218,12 +219,30 @@ def judge(
         A :class:`RuleSet` from :func:`load_rules`.
     qc_pass, qc_reasons
         Quality-control outcome; a failed QC gives status ``qc_failed`` whatever the values.
+    lower_bounds
+        Sub-measurement name to a value the true one is known to reach (e.g. a landing
+        that runs past the crop is at least as deep as the data shows). A missing value
+        of a ``min`` feature whose bound clears the limit by more than the margin counts
+        as that bound; any other missing value stays unmeasured. A bound never fails a
+        feature and never helps a ``max`` feature.
     """
+    bounds = dict(lower_bounds or {})
     by_feature: dict[str, list[float | None]] = {}
     for key, val in measurements.items():
         m = _SUB_RE.match(key)
-        if m:
-            by_feature.setdefault(m.group(1), []).append(val)
+        if not m:
+            continue
+        rule = rules.features.get(m.group(1))
+        bound = bounds.get(key)
+        if (
+            not _finite(val)
+            and rule is not None
+            and rule.min is not None
+            and _finite(bound)
+            and float(bound) > rule.min + rules.margin(rule.feature)
+        ):
+            val = float(bound)
+        by_feature.setdefault(m.group(1), []).append(val)
 
     v = Verdict(status=Status.COMPLIANT.value, rules=rules.name)
     any_fail_beyond = False

@@ -92,3 +92,18 @@ def test_custom_rule_file(tmp_path):
     p.write_text('name = "city"\ntolerance_pct = 0\n[features.A]\nmax = 8.0\n')
     rules = load_rules(p)
     assert judge({"A1": 7.9}, rules).status == Status.COMPLIANT
+
+
+def test_lower_bound_passes_a_minimum_only_when_clear():
+    rules = load_rules("caltrans")
+    v = _good()
+    v["L2"] = None
+    assert judge(v, rules).status == Status.REVIEW
+    clear = judge(v, rules, lower_bounds={"L2": 80.0})
+    assert clear.status == Status.COMPLIANT and clear.feature_pass["L"] is True
+    # a bound near the limit says nothing: still review, never compliant
+    assert judge(v, rules, lower_bounds={"L2": 50.0}).status == Status.REVIEW
+    # a bound never helps a maximum
+    v = _good()
+    v["A1"] = None
+    assert judge(v, rules, lower_bounds={"A1": 1.0}).status == Status.REVIEW
