@@ -44,6 +44,7 @@ A level landing 1.2 m deep, then a 6 % walk:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,6 +109,10 @@ def hinge_fit(
     >>> round(float(np.linspace(0.2, 1.8, 17)[k]), 2), (np.round(coef, 4) + 0.0).tolist()
     (1.2, [0.0, 0.01, 0.05])
     """
+    # sums of squares are formed below: work on heights about their mean, or a cloud
+    # hundreds of metres above its datum loses the slope to cancellation
+    z_ref = float(np.mean(z)) if len(z) else 0.0
+    z = np.asarray(z, dtype=np.float64) - z_ref
     base = [np.ones_like(d), d] + ([lat] if lat is not None else [])
     b = np.column_stack(base)  # (n, q): the columns shared by every knot
     h = np.maximum(0.0, d[None, :] - knots[:, None])  # (k, n)
@@ -127,7 +132,9 @@ def hinge_fit(
         "ki,kij,kj->k", coef, xtx, coef)
     k = int(np.argmin(sse))
     order = [0, 1, q] + list(range(2, q))  # (a, b, c[, e])
-    return k, coef[k][order], float(max(sse[k], 0.0))
+    best = coef[k][order]
+    best[0] += z_ref
+    return k, best, float(max(sse[k], 0.0))
 
 
 def _moments(d: np.ndarray, z: np.ndarray, lat: np.ndarray) -> np.ndarray:
@@ -236,6 +243,10 @@ def segment_profile(
     d, z, lat = (np.asarray(a, dtype=np.float64) for a in (d, z, lat))
     if len(d) < 2 * MIN_SEGMENT_POINTS:
         return []
+    # moment sums (z'z ...) cancel badly far from the datum: fit heights about a
+    # reference and add it back to the intercepts
+    z_ref = float(np.median(z))
+    z = z - z_ref
     d0 = float(np.floor(d[0] / step_m) * step_m)  # bins on a grid fixed to d = 0
     bins = np.floor((d - d0) / step_m).astype(np.intp)
     nb = int(bins[-1]) + 1
@@ -254,8 +265,9 @@ def segment_profile(
         runs, coefs, edges = _pieces(d, z, lat, bins, nb, min_bins, penalty, ridge)
     runs, coefs = _merge(runs, coefs, d, z, lat, edges, min_change, reject_m, d0, step_m, ridge,
                          min_bins)
-    return _to_segments(runs, coefs, edges, d0, step_m, float(d[-1]), d, z, lat, penalty,
-                        ridge)
+    segments = _to_segments(runs, coefs, edges, d0, step_m, float(d[-1]), d, z, lat, penalty,
+                            ridge)
+    return [dataclasses.replace(s, a=s.a + z_ref) for s in segments]
 
 
 def _merge(runs, coefs, d, z, lat, edges, min_change, reject_m, d0, step_m, ridge,
