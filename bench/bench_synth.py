@@ -1,14 +1,18 @@
 """Speed and realism of the synthetic street generator (rampgis.synth).
 
 Speed: tiles, points, seconds (scan / write), points per second, for a 60 m tile with
-one pass (the baseline), the same tile driven twice (--second-pass) and a 30 m tile, in
-this process.
+one pass (the baseline), the same tile driven twice (--second-pass), without the beam
+footprint model (its cost) and a 30 m tile, in this process.
 
 Realism: the same measurements on ~6 x 6 m crops around each synthetic ramp and on the
 real labeled crops (skipped when the folder is absent): ground density (points/m2, the
 median over 0.25 m cells), intensity percentiles of the center ramp (concrete) and of
-the road next to the gutter (asphalt), and the local noise (std of the residual to a
-plane fitted within 15 cm, center ramp).
+the road next to the gutter (asphalt), the local noise (std of the residual to a
+plane fitted within 15 cm, center ramp), and how bright the visual lines are: the
+joint-line contrast (median intensity within 3 cm of the center-ramp / flare boundary
+over the median of the center ramp farther than 30 cm from it) and the curb-line
+contrast (median intensity of the points on a height step - z spread over 8 cm within
+5 cm - over the crop's median).
 
     python bench/bench_synth.py [--seed 3] [--real DIR] [--quick]
 """
@@ -62,6 +66,34 @@ def plane_noise_m(xyz: np.ndarray, rng: np.random.Generator, n: int = 300) -> fl
     return float(np.median(out)) if out else float("nan")
 
 
+def joint_contrast(xy: np.ndarray, cls: np.ndarray, inten: np.ndarray) -> float:
+    """Median intensity at the center ramp / flare boundaries over the open center ramp."""
+    ramp = cls == 120
+    flare = np.isin(cls, (122, 123))
+    if ramp.sum() < 200 or flare.sum() < 200:
+        return float("nan")
+    d_ramp, _ = cKDTree(xy[flare]).query(xy[ramp])
+    d_flare, _ = cKDTree(xy[ramp]).query(xy[flare])
+    near = np.concatenate([inten[ramp][d_ramp < 0.03], inten[flare][d_flare < 0.03]])
+    far = inten[ramp][d_ramp > 0.3]
+    if len(near) < 30 or len(far) < 50:
+        return float("nan")
+    return float(np.median(near) / np.median(far))
+
+
+def curb_contrast(xyz: np.ndarray, inten: np.ndarray) -> float:
+    """Median intensity of points on a height step (curb faces) over the crop median."""
+    if len(xyz) < 500:
+        return float("nan")
+    dist, idx = cKDTree(xyz[:, :2]).query(xyz[:, :2], k=16, distance_upper_bound=0.05)
+    z = np.where(np.isfinite(dist), xyz[np.minimum(idx, len(xyz) - 1), 2], np.nan)
+    spread = np.nanmax(z, axis=1) - np.nanmin(z, axis=1)
+    step = spread > 0.08
+    if step.sum() < 50:
+        return float("nan")
+    return float(np.median(inten[step]) / np.median(inten))
+
+
 def crop_stats(xyz: np.ndarray, cls: np.ndarray, inten: np.ndarray, rng) -> dict:
     """Realism numbers of one labeled crop (metres, local frame).
 
@@ -79,6 +111,8 @@ def crop_stats(xyz: np.ndarray, cls: np.ndarray, inten: np.ndarray, rng) -> dict
         "density_ramp": density_pts_m2(xyz[ramp, :2]),
         "density_road": density_pts_m2(xyz[road, :2]) if road.sum() > 50 else np.nan,
         "noise_mm": 1000 * plane_noise_m(xyz[ramp], rng),
+        "joint_contrast": joint_contrast(xyz[:, :2], cls, inten.astype(float)),
+        "curb_contrast": curb_contrast(xyz, inten.astype(float)),
     }
     for name, m in (("ramp", ramp), ("road", road)):
         pct = np.percentile(inten[m], [10, 50, 90]) if m.sum() > 50 else [np.nan] * 3
@@ -129,11 +163,9 @@ def _summary(rows: list[dict], key: str) -> str:
     vals = np.array([r[key] for r in rows if np.isfinite(r.get(key, np.nan))])
     if len(vals) == 0:
         return "-"
-    return (
-        f"{np.median(vals):8.0f} [{np.min(vals):.0f}-{np.max(vals):.0f}]"
-        if "noise" not in key
-        else f"{np.median(vals):8.2f} [{np.min(vals):.2f}-{np.max(vals):.2f}]"
-    )
+    if "noise" in key or "contrast" in key:
+        return f"{np.median(vals):8.2f} [{np.min(vals):.2f}-{np.max(vals):.2f}]"
+    return f"{np.median(vals):8.0f} [{np.min(vals):.0f}-{np.max(vals):.0f}]"
 
 
 # --------------------------------------------------------------------------- speed
@@ -168,6 +200,10 @@ def main() -> None:
     runs = [("60 m, 1 pass (baseline)", {"tile_size_m": 60.0})]
     if not args.quick:
         runs.append(("60 m, 2 passes", {"tile_size_m": 60.0, "second_pass": True}))
+        runs.append(
+            ("60 m, no footprint model", {"tile_size_m": 60.0,
+                                          "scanner": ScannerConfig(footprint=False)})
+        )
     runs.append(("30 m, 1 pass", {"tile_size_m": 30.0}))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -203,6 +239,8 @@ def main() -> None:
         ("I50_road", "intensity p50 road"),
         ("I90_road", "intensity p90 road"),
         ("noise_mm", "plane noise mm (ramp)"),
+        ("joint_contrast", "joint-line contrast"),
+        ("curb_contrast", "curb-line contrast"),
     ]
     for key, name in keys:
         print(f"{name:28s} {_summary(synth, key):>22s} {_summary(real, key) if real else '-':>22s}")

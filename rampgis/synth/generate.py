@@ -471,7 +471,8 @@ def generate_scene(
         "scanner": asdict(cfg),
         "obstacles": {
             k.name.lower(): sum(1 for o in obstacles if o.kind == k) for k in ObstacleKind
-        },
+        }
+        | {"building": len(getattr(scene, "buildings", ()))},
         "ramps": records,
     }
     json_path = out / "ramps.json"

@@ -44,8 +44,10 @@ class Material(enum.IntEnum):
 
 #: Nominal NIR reflectance (fraction) per material: dark weathered asphalt, light
 #: broom-finished concrete, a slightly dirtier gutter pan, yellow detectable warning
-#: tiles, dry planter soil, grass (vegetation is bright in the NIR), dark sealed or dirty
-#: joints, the curb's vertical face and a painted stucco wall.
+#: tiles, dry planter soil, grass (vegetation is bright in the NIR), the smooth tooled
+#: concrete of joint grooves and the formed curb face (both brighter than the weathered
+#: broom finish, and facing the scanner: joints and curb lines are the bright lines of
+#: the real scans, see :mod:`rampgis.synth.scanner`) and a painted stucco wall.
 MATERIAL_REFLECTANCE: dict[Material, float] = {
     Material.ASPHALT: 0.10,
     Material.CONCRETE: 0.35,
@@ -53,8 +55,8 @@ MATERIAL_REFLECTANCE: dict[Material, float] = {
     Material.DWS: 0.55,
     Material.SOIL: 0.20,
     Material.GRASS: 0.45,
-    Material.JOINT: 0.12,
-    Material.CURB_FACE: 0.30,
+    Material.JOINT: 0.75,
+    Material.CURB_FACE: 0.55,
     Material.WALL: 0.40,
 }
 

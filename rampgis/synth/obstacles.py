@@ -1,10 +1,13 @@
-"""Street furniture that occludes the scan: parked cars, poles, trees, pedestrians.
+"""Street furniture that occludes the scan: parked cars, poles, trees, pedestrians, buildings.
 
 Each obstacle is a small union of analytic primitives (oriented boxes, vertical
-cylinders, ellipsoids) with a vectorised ray intersection, so the scanner can find the
-first hit along millions of rays without meshes. :func:`place_obstacles` puts them in a
-street scene from a seed: cars on the road side of the curb lines (parking lane), poles
-and trees on the sidewalk side, pedestrians on the sidewalk, never on a ramp outline.
+cylinders, ellipsoids, convex prisms) with a vectorised ray intersection that also gives
+the surface normal at the hit, so the scanner can find the first hit along millions of
+rays without meshes and compute the true incidence angle of each return.
+:func:`place_obstacles` puts street furniture in a street scene from a seed: cars on the
+road side of the curb lines (parking lane), poles and trees on the sidewalk side,
+pedestrians on the sidewalk, never on a ramp outline. :class:`Building` is the prism of
+a building footprint; the street scene provides those itself.
 
 Examples
 --------
@@ -27,6 +30,9 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
+from rampgis.synth.materials import BUILDING as BUILDING_CLASS
+from rampgis.synth.materials import MATERIAL_REFLECTANCE, Material
+
 __all__ = [
     "ObstacleKind",
     "OBSTACLE_CLASS",
@@ -37,11 +43,14 @@ __all__ = [
     "Pole",
     "Tree",
     "Pedestrian",
+    "Building",
     "ObstacleLayout",
     "place_obstacles",
     "ray_box",
     "ray_vertical_cylinder",
     "ray_ellipsoid",
+    "ellipsoid_normal",
+    "random_facing_normals",
 ]
 
 log = logging.getLogger(__name__)
@@ -57,33 +66,47 @@ class ObstacleKind(enum.IntEnum):
     POLE = 2
     TREE = 3
     PEDESTRIAN = 4
+    BUILDING = 5
 
 
 #: LAS classification of the points on each obstacle kind. Trees are ASPRS 5 (high
-#: vegetation); cars, poles and pedestrians get codes of the LAS 1.4 user range so a
-#: training set can tell them apart (64 vehicle, 65 pole, 66 pedestrian). The
-#: unlabeled copy written by :mod:`rampgis.synth.generate` turns 64-66 into 1.
+#: vegetation), building walls ASPRS 6; cars, poles and pedestrians get codes of the
+#: LAS 1.4 user range so a training set can tell them apart (64 vehicle, 65 pole, 66
+#: pedestrian). The unlabeled copy written by :mod:`rampgis.synth.generate` turns 64-66
+#: into 1.
 OBSTACLE_CLASS: dict[ObstacleKind, int] = {
     ObstacleKind.CAR: 64,
     ObstacleKind.POLE: 65,
     ObstacleKind.TREE: 5,
     ObstacleKind.PEDESTRIAN: 66,
+    ObstacleKind.BUILDING: BUILDING_CLASS,
 }
 
-#: Material code stored for obstacle points (200 + kind, outside the ground materials).
-OBSTACLE_MATERIAL: dict[ObstacleKind, int] = {k: 200 + int(k) for k in ObstacleKind}
+#: Material code stored for obstacle points: 200 + kind, outside the ground materials,
+#: except building walls, which carry the ground material table's ``WALL``.
+OBSTACLE_MATERIAL: dict[ObstacleKind, int] = {
+    **{k: 200 + int(k) for k in ObstacleKind},
+    ObstacleKind.BUILDING: int(Material.WALL),
+}
 
 #: Nominal reflectance of each obstacle kind (painted metal and glass, galvanised
-#: steel, bark and leaves, clothing).
+#: steel, bark and leaves, clothing, a painted stucco wall).
 OBSTACLE_REFLECTANCE: dict[ObstacleKind, float] = {
     ObstacleKind.CAR: 0.30,
     ObstacleKind.POLE: 0.35,
     ObstacleKind.TREE: 0.45,
     ObstacleKind.PEDESTRIAN: 0.25,
+    ObstacleKind.BUILDING: MATERIAL_REFLECTANCE[Material.WALL],
 }
 
 
 # --------------------------------------------------------------------------- primitives
+
+
+def _no_normals(m: int) -> np.ndarray:
+    n = np.zeros((m, 3))
+    n[:, 2] = 1.0
+    return n
 
 
 def ray_box(
@@ -92,7 +115,9 @@ def ray_box(
     center: np.ndarray,
     half_size: np.ndarray,
     yaw_rad: float,
-) -> np.ndarray:
+    *,
+    normals: bool = False,
+):
     """Entry distance of rays into a box rotated by *yaw_rad* about z (slab method).
 
     Parameters
@@ -103,29 +128,58 @@ def ray_box(
         Box centre and half extents along its own axes.
     yaw_rad : float
         Rotation of the box's first axis from +x, counter-clockwise.
+    normals : bool
+        Also return the outward unit normal (m, 3) of the face hit.
 
     Returns
     -------
     (m,) float
-        Distance to the first intersection, ``inf`` where the ray misses (or starts inside).
+        Distance to the first intersection, ``inf`` where the ray misses (or starts
+        inside); with *normals*, the tuple ``(t, normal)``.
 
     >>> t = ray_box(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([5.0, 0, 0]),
     ...             np.array([1.0, 1, 1]), 0.0)
     >>> float(t[0])
     4.0
+    >>> ray_box(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([5.0, 0, 0]),
+    ...         np.array([1.0, 1, 1]), 0.0, normals=True)[1].tolist()
+    [[-1.0, 0.0, 0.0]]
     """
     c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> box frame
-    o = (origins - center) @ rot.T
-    d = dirs @ rot.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.where(np.abs(d) < _EPS, _EPS, d)
-        t1 = (-half_size - o) * inv
-        t2 = (half_size - o) * inv
-    t_near = np.minimum(t1, t2).max(axis=1)
-    t_far = np.maximum(t1, t2).min(axis=1)
+    # world -> box frame: a rotation about z by -yaw
+    ox = (origins[:, 0] - center[0]) * c + (origins[:, 1] - center[1]) * s
+    oy = -(origins[:, 0] - center[0]) * s + (origins[:, 1] - center[1]) * c
+    oz = origins[:, 2] - center[2]
+    dx = dirs[:, 0] * c + dirs[:, 1] * s
+    dy = -dirs[:, 0] * s + dirs[:, 1] * c
+    dz = dirs[:, 2]
+    t_near = np.full(len(origins), -np.inf)
+    t_far = np.full(len(origins), np.inf)
+    axis = np.zeros(len(origins), np.int8)
+    for k, (o, d, h) in enumerate(((ox, dx, half_size[0]), (oy, dy, half_size[1]),
+                                   (oz, dz, half_size[2]))):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / np.where(np.abs(d) < _EPS, _EPS, d)
+        t1 = (-h - o) * inv
+        t2 = (h - o) * inv
+        lo = np.minimum(t1, t2)
+        if normals:
+            axis[lo > t_near] = k
+        np.maximum(t_near, lo, out=t_near)
+        np.minimum(t_far, np.maximum(t1, t2), out=t_far)
     hit = (t_near <= t_far) & (t_near > 0.0)
-    return np.where(hit, t_near, np.inf)
+    t = np.where(hit, t_near, np.inf)
+    if not normals:
+        return t
+    nb = np.zeros((len(origins), 3))
+    rows = np.arange(len(origins))
+    d_axis = np.stack([dx, dy, dz], axis=1)[rows, axis]
+    nb[rows, axis] = -np.sign(d_axis)
+    n = np.empty_like(nb)
+    n[:, 0] = nb[:, 0] * c - nb[:, 1] * s  # back to the world frame
+    n[:, 1] = nb[:, 0] * s + nb[:, 1] * c
+    n[:, 2] = nb[:, 2]
+    return t, n
 
 
 def ray_vertical_cylinder(
@@ -135,8 +189,12 @@ def ray_vertical_cylinder(
     radius_m: float,
     z0: float,
     z1: float,
-) -> np.ndarray:
+    *,
+    normals: bool = False,
+):
     """Entry distance of rays into a vertical cylinder ``z0 <= z <= z1`` (side or cap).
+
+    With *normals*, returns ``(t, normal)``: the radial normal on the side, +-z on a cap.
 
     >>> t = ray_vertical_cylinder(np.array([[0.0, 0, 1]]), np.array([[1.0, 0, 0]]),
     ...                           np.array([3.0, 0.0]), 0.5, 0.0, 2.0)
@@ -158,14 +216,25 @@ def ray_vertical_cylinder(
     t_side = np.where(finite & (t_side > 0) & (z_side >= z0) & (z_side <= z1), t_side, np.inf)
     # caps (the top matters for rays from above, e.g. a tall sensor over a short bollard)
     t_cap = np.full(len(origins), np.inf)
-    for zc in (z0, z1):
+    cap_z = np.zeros(len(origins))
+    for zc, up in ((z0, -1.0), (z1, 1.0)):
         with np.errstate(divide="ignore", invalid="ignore"):
             tc = (zc - origins[:, 2]) / np.where(np.abs(dz) < _EPS, _EPS, dz)
         px = ox + tc * dx
         py = oy + tc * dy
-        ok = (tc > 0) & (px * px + py * py <= radius_m * radius_m)
-        t_cap = np.where(ok, np.minimum(t_cap, tc), t_cap)
-    return np.minimum(t_side, t_cap)
+        ok = (tc > 0) & (px * px + py * py <= radius_m * radius_m) & (tc < t_cap)
+        t_cap = np.where(ok, tc, t_cap)
+        cap_z = np.where(ok, up, cap_z)
+    t = np.minimum(t_side, t_cap)
+    if not normals:
+        return t
+    side = t_side <= t_cap
+    ts = np.where(np.isfinite(t), t, 0.0)
+    n = np.zeros((len(origins), 3))
+    n[:, 0] = np.where(side, (ox + ts * dx) / radius_m, 0.0)
+    n[:, 1] = np.where(side, (oy + ts * dy) / radius_m, 0.0)
+    n[:, 2] = np.where(side, 0.0, cap_z)
+    return t, n
 
 
 def ray_ellipsoid(
@@ -198,12 +267,39 @@ def ray_ellipsoid(
     return t_in, t_out
 
 
+def ellipsoid_normal(points: np.ndarray, center: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Outward unit normals (m, 3) of an axis-aligned ellipsoid at points on it.
+
+    >>> ellipsoid_normal(np.array([[0.0, 2.0, 0.0]]), np.zeros(3), np.array([1.0, 2, 1]))
+    array([[0., 1., 0.]])
+    """
+    g = (points - center) / (radii * radii)
+    return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), _EPS)
+
+
+def random_facing_normals(dirs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Unit normals of randomly oriented facets (leaves) hit by rays *dirs* (m, 3).
+
+    The cosine between each normal and the reversed ray is uniform on [0, 1], as for
+    an isotropic distribution of facet orientations seen from one side.
+    """
+    m = len(dirs)
+    cos = rng.uniform(0.0, 1.0, m)
+    perp = np.column_stack([-dirs[:, 1], dirs[:, 0], np.zeros(m)])
+    norm = np.linalg.norm(perp, axis=1, keepdims=True)
+    vertical = norm[:, 0] < 1e-9
+    perp[vertical] = (1.0, 0.0, 0.0)
+    norm[vertical] = 1.0
+    perp /= norm
+    return -cos[:, None] * dirs + np.sqrt(1.0 - cos * cos)[:, None] * perp
+
+
 # --------------------------------------------------------------------------- obstacles
 
 
 class Obstacle(abc.ABC):
     """Base of the obstacle types: a kind, a bounding sphere for culling, a footprint,
-    and the ray intersection."""
+    and the ray intersection with its surface normal."""
 
     kind: ObstacleKind
 
@@ -222,10 +318,56 @@ class Obstacle(abc.ABC):
         """The ground footprint (for placement and keep-out tests)."""
 
     @abc.abstractmethod
+    def hit(
+        self, origins: np.ndarray, dirs: np.ndarray, *, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Distance to the first hit of each ray (unit *dirs*), ``inf`` on a miss, and
+        the unit surface normal (m, 3) there (meaningless on a miss)."""
+
     def intersect(
         self, origins: np.ndarray, dirs: np.ndarray, *, rng: np.random.Generator
     ) -> np.ndarray:
         """Distance to the first hit of each ray (unit *dirs*), ``inf`` on a miss."""
+        return self.hit(origins, dirs, rng=rng)[0]
+
+    def ray_windows(
+        self,
+        pos: np.ndarray,
+        normal: np.ndarray,
+        e_side: np.ndarray,
+        roll: np.ndarray,
+        theta0: float,
+        step: float,
+        n_angles: int,
+        max_range_m: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Profiles that can see this obstacle and, per profile, the angle index range.
+
+        A profile is a scan plane through *pos* with unit *normal*; its rays are at the
+        in-plane angles ``theta0 + i * step`` (``i < n_angles``) from the nadir towards
+        *e_side*, turned by *roll*. Returns ``(profile_index, i0, i1)``: rays
+        ``i0 <= i < i1`` of those profiles may hit the obstacle. This default uses the
+        bounding sphere.
+        """
+        c, r = self.center, self.radius
+        rel = c[None, :] - pos
+        dist_plane = np.einsum("ij,ij->i", rel, normal)
+        reach = np.linalg.norm(rel, axis=1) - r
+        near = np.flatnonzero((np.abs(dist_plane) < r) & (reach < max_range_m))
+        if len(near) == 0:
+            return near, near, near
+        rel_n = rel[near]
+        a = -rel_n[:, 2]  # along e_down
+        b = np.einsum("ij,ij->i", rel_n, e_side[near])
+        phi = np.arctan2(b, a) - roll[near]
+        rho = np.hypot(a, b)
+        slice_r = np.sqrt(np.maximum(r * r - dist_plane[near] ** 2, 0.0))
+        half = np.where(
+            rho > slice_r, np.arcsin(np.minimum(slice_r / np.maximum(rho, 1e-9), 1.0)), np.pi
+        )
+        i0 = np.clip(np.floor((phi - half - theta0) / step).astype(np.int64) - 1, 0, n_angles)
+        i1 = np.clip(np.ceil((phi + half - theta0) / step).astype(np.int64) + 2, 0, n_angles)
+        return near, i0, i1
 
 
 @dataclass(frozen=True)
@@ -270,11 +412,15 @@ class Car(Obstacle):
         rot = np.array([[c, -s], [s, c]])
         return Polygon(local @ rot.T + np.asarray(self.center_xy))
 
-    def intersect(self, origins, dirs, *, rng):
+    def hit(self, origins, dirs, *, rng):
         t = np.full(len(origins), np.inf)
+        n = _no_normals(len(origins))
         for c, h in self._boxes():
-            t = np.minimum(t, ray_box(origins, dirs, c, h, self.heading_rad))
-        return t
+            tb, nb = ray_box(origins, dirs, c, h, self.heading_rad, normals=True)
+            closer = tb < t
+            t = np.where(closer, tb, t)
+            n[closer] = nb[closer]
+        return t, n
 
 
 @dataclass(frozen=True)
@@ -299,7 +445,7 @@ class Pole(Obstacle):
     def footprint(self) -> Polygon:
         return Point(self.center_xy).buffer(self.radius_m, quad_segs=4)
 
-    def intersect(self, origins, dirs, *, rng):
+    def hit(self, origins, dirs, *, rng):
         return ray_vertical_cylinder(
             origins,
             dirs,
@@ -307,6 +453,7 @@ class Pole(Obstacle):
             self.radius_m,
             self.ground_z - 0.05,
             self.ground_z + self.height_m,
+            normals=True,
         )
 
 
@@ -317,7 +464,8 @@ class Tree(Obstacle):
     The crown is a volume of leaves: a ray entering it travels an exponentially
     distributed free path (mean ``crown_free_path_m``) before it hits a leaf and passes
     through when that path is longer than its chord, so the crown scatters points in
-    depth and lets part of the beam reach the ground below.
+    depth and lets part of the beam reach the ground below. Leaves are randomly
+    oriented (:func:`random_facing_normals`).
     """
 
     center_xy: tuple[float, float]
@@ -348,26 +496,28 @@ class Tree(Obstacle):
     def footprint(self) -> Polygon:
         return Point(self.center_xy).buffer(self.trunk_radius_m, quad_segs=4)
 
-    def intersect(self, origins, dirs, *, rng):
-        t = ray_vertical_cylinder(
+    def hit(self, origins, dirs, *, rng):
+        t, n = ray_vertical_cylinder(
             origins,
             dirs,
             np.asarray(self.center_xy, dtype=float),
             self.trunk_radius_m,
             self.ground_z - 0.05,
             self.crown_center[2],
+            normals=True,
         )
         t_in, t_out = ray_ellipsoid(
             origins, dirs, self.crown_center, np.asarray(self.crown_radii_m)
         )
-        entered = np.isfinite(t_in)
-        if entered.any():
-            free = rng.exponential(self.crown_free_path_m, size=int(entered.sum()))
-            t_leaf = np.full(len(origins), np.inf)
+        entered = np.flatnonzero(np.isfinite(t_in))
+        if len(entered):
+            free = rng.exponential(self.crown_free_path_m, size=len(entered))
             t_hit = t_in[entered] + free
-            t_leaf[entered] = np.where(t_hit <= t_out[entered], t_hit, np.inf)
-            t = np.minimum(t, t_leaf)
-        return t
+            leaf = (t_hit <= t_out[entered]) & (t_hit < t[entered])
+            rows = entered[leaf]
+            t[rows] = t_hit[leaf]
+            n[rows] = random_facing_normals(dirs[rows], rng)
+        return t, n
 
 
 @dataclass(frozen=True)
@@ -392,20 +542,129 @@ class Pedestrian(Obstacle):
     def footprint(self) -> Polygon:
         return Point(self.center_xy).buffer(self.body_radius_m, quad_segs=4)
 
-    def intersect(self, origins, dirs, *, rng):
+    def hit(self, origins, dirs, *, rng):
         head_r = 0.11
         body_top = self.ground_z + self.height_m - 2.0 * head_r
-        t = ray_vertical_cylinder(
+        t, n = ray_vertical_cylinder(
             origins,
             dirs,
             np.asarray(self.center_xy, dtype=float),
             self.body_radius_m,
             self.ground_z,
             body_top,
+            normals=True,
         )
         head_c = np.array([*self.center_xy, body_top + head_r])
-        t_head, _ = ray_ellipsoid(origins, dirs, head_c, np.full(3, head_r))
-        return np.minimum(t, t_head)
+        radii = np.full(3, head_r)
+        t_head, _ = ray_ellipsoid(origins, dirs, head_c, radii)
+        head = np.flatnonzero(t_head < t)
+        t[head] = t_head[head]
+        n[head] = ellipsoid_normal(origins[head] + t_head[head, None] * dirs[head], head_c, radii)
+        return t, n
+
+
+@dataclass(frozen=True, eq=False)
+class Building(Obstacle):
+    """A building: the vertical walls of a convex footprint, standing on sloped ground.
+
+    ``polygon`` (k, 2) holds the counter-clockwise footprint vertices; the walls stand
+    on the plane ``base_z(x, y) = base[0] + base[1] * x + base[2] * y`` and rise
+    ``height_m`` above it. The roof is never seen from a street-level scanner below
+    it and is not traced.
+
+    >>> b = Building(np.array([[0.0, 0], [4, 0], [4, 4], [0, 4]]), (0.0, 0.0, 0.0), 6.0)
+    >>> t, n = b.hit(np.array([[-3.0, 2, 1]]), np.array([[1.0, 0, 0]]), rng=None)
+    >>> float(t[0]), n[0].round(6).tolist()
+    (3.0, [-1.0, 0.0, 0.0])
+    """
+
+    polygon: np.ndarray
+    base: tuple[float, float, float]
+    height_m: float
+
+    kind = ObstacleKind.BUILDING  # type: ignore[assignment]
+
+    def _edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Outward unit normals (k, 2) and offsets (k,): inside is ``n . x <= c``."""
+        a = np.asarray(self.polygon, dtype=float)
+        b = np.roll(a, -1, axis=0)
+        d = (b - a) / np.hypot(*(b - a).T)[:, None]
+        n = np.column_stack([d[:, 1], -d[:, 0]]) + 0.0  # no negative zeros
+        return n, np.einsum("ij,ij->i", n, a)
+
+    def base_z(self, xy: np.ndarray) -> np.ndarray:
+        """Ground height at the wall base, at xy (m, 2)."""
+        return self.base[0] + self.base[1] * xy[:, 0] + self.base[2] * xy[:, 1]
+
+    @property
+    def center(self) -> np.ndarray:
+        c = np.asarray(self.polygon).mean(axis=0)
+        return np.array([*c, float(self.base_z(c[None, :])[0]) + 0.5 * self.height_m])
+
+    @property
+    def radius(self) -> float:
+        c = np.asarray(self.polygon).mean(axis=0)
+        r = float(np.hypot(*(np.asarray(self.polygon) - c).T).max())
+        return float(np.hypot(r, 0.5 * self.height_m + 1.0))
+
+    def footprint(self) -> Polygon:
+        return Polygon(self.polygon)
+
+    def hit(self, origins, dirs, *, rng):
+        n, c = self._edges()
+        m = len(origins)
+        t_in = np.zeros(m)
+        t_out = np.full(m, np.inf)
+        face = np.zeros(m, np.int64)
+        for k in range(len(c)):
+            dn = dirs[:, 0] * n[k, 0] + dirs[:, 1] * n[k, 1]
+            gap = c[k] - (origins[:, 0] * n[k, 0] + origins[:, 1] * n[k, 1])  # > 0 inside
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tk = gap / dn
+            entering = dn < -_EPS
+            later = entering & (tk > t_in)
+            t_in = np.where(later, tk, t_in)
+            face = np.where(later, k, face)
+            t_out = np.where(dn > _EPS, np.minimum(t_out, tk), t_out)
+            t_out = np.where((np.abs(dn) <= _EPS) & (gap < 0), -np.inf, t_out)
+        p = origins + t_in[:, None] * dirs
+        z0 = self.base_z(p[:, :2])
+        ok = (t_in > 0) & (t_in <= t_out) & (p[:, 2] >= z0 - 0.05) & (p[:, 2] <= z0 + self.height_m)
+        normal = np.zeros((m, 3))
+        normal[:, :2] = n[face]
+        return np.where(ok, t_in, np.inf), normal
+
+    def ray_windows(self, pos, normal, e_side, roll, theta0, step, n_angles, max_range_m):
+        """Exact angle windows: the scan plane cuts the prism in a convex section."""
+        n, c = self._edges()
+        grow = 0.15  # covers the origin's advance through a revolution
+        # the in-plane line pos + b * e_side against each half-plane n . x <= c + grow
+        en = e_side[:, :2] @ n.T  # (p, k)
+        gap = (c + grow)[None, :] - pos[:, :2] @ n.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bk = gap / en
+        b_lo = np.max(np.where(en < 0, bk, -np.inf), axis=1)
+        b_hi = np.min(np.where(en > 0, bk, np.inf), axis=1)
+        parallel_out = np.any((en == 0) & (gap < 0), axis=1)
+        reach = max_range_m
+        b_lo = np.maximum(b_lo, -reach)
+        b_hi = np.minimum(b_hi, reach)
+        near = np.flatnonzero((b_lo < b_hi) & ~parallel_out & ((b_lo > 0) | (b_hi < 0)))
+        if len(near) == 0:
+            return near, near, near
+        zs = pos[near, 2]
+        th = []
+        for b in (b_lo[near], b_hi[near]):
+            xy = pos[near, :2] + b[:, None] * e_side[near, :2]
+            z0 = self.base_z(xy)
+            for z in (z0 - 0.05, z0 + self.height_m):
+                th.append(np.arctan2(b, zs - z))
+        th = np.array(th)
+        lo = th.min(axis=0) - roll[near]
+        hi = th.max(axis=0) - roll[near]
+        i0 = np.clip(np.floor((lo - theta0) / step).astype(np.int64) - 2, 0, n_angles)
+        i1 = np.clip(np.ceil((hi - theta0) / step).astype(np.int64) + 3, 0, n_angles)
+        return near, i0, i1
 
 
 # --------------------------------------------------------------------------- placement

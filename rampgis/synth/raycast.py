@@ -3,9 +3,12 @@
 The street is a heightfield ``z = h(x, y)`` that jumps at curbs. A ray from the scanner
 is located in three stages, all vectorised over rays:
 
-1. on a raster of the heights (nearest cell): a fixed-point guess of the crossing and a
-   short march from above it that catches a step ahead (a curb, a joint edge);
-2. on the same raster, bilinear: a few Illinois (regula falsi) steps in that bracket;
+1. on a raster of the heights (nearest cell): a fixed-point guess of the crossing and,
+   for rays near a height step, a short march from above it that catches a step ahead
+   (a curb);
+2. on the same raster, bilinear: Newton steps on the bilinear patch (its own gradient)
+   for rays far from any step, a few Illinois (regula falsi) steps in the march bracket
+   for the others;
 3. on the exact surface: one evaluation at the raster crossing. Where the exact height
    agrees (smooth pavement: within ``tol_m``) a Newton step finishes the ray; elsewhere
    (curb faces, joint grooves, warning-surface domes, anything finer than the raster)
@@ -13,7 +16,9 @@ is located in three stages, all vectorised over rays:
    where the ray meets a step below its top.
 
 So most rays cost one exact evaluation, and the exact evaluation also gives the
-material and label of the hit.
+material and label of the hit. With ``details=True`` the caller also learns which rays
+met relief finer than the raster and which ended on a vertical face (and how tall the
+step there is), for the intensity model.
 """
 
 from __future__ import annotations
@@ -24,10 +29,21 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["HeightRaster", "Surface", "intersect_heightfield"]
+__all__ = ["HeightRaster", "Surface", "HitDetail", "intersect_heightfield"]
 
 #: ``surface(xy (k, 2)) -> (z (k,), material (k,) uint8, label (k,) uint8)``.
 Surface = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+class HitDetail:
+    """Codes of :func:`intersect_heightfield`'s ``detail`` output (uint8)."""
+
+    #: The exact surface agrees with the raster at the hit (its normal is the raster's).
+    SMOOTH = 0
+    #: Relief finer than the raster (domes, joint floors): the hit needed bisection.
+    RELIEF = 1
+    #: The ray ended on a vertical face (curb, lip, joint wall); ``step_m`` is its height.
+    FACE = 2
 
 
 @dataclass(frozen=True)
@@ -112,6 +128,29 @@ class HeightRaster:
         z10, z11 = zf.take(k + nx), zf.take(k + nx + 1)
         return (z00 * (1 - wx) + z01 * wx) * (1 - wy) + (z10 * (1 - wx) + z11 * wx) * wy
 
+    def bilinear_grad(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bilinear height and its own gradient ``(z, dz/dx, dz/dy)``; *xy* is (m, 2)."""
+        ny, nx = self.z.shape
+        inv = 1.0 / self.cell_m
+        fj = np.clip((xy[:, 0] - self.x0) * inv, 0.0, nx - 1.000001)
+        fi = np.clip((xy[:, 1] - self.y0) * inv, 0.0, ny - 1.000001)
+        j0 = fj.astype(np.int64)
+        i0 = fi.astype(np.int64)
+        wx = fj - j0
+        wy = fi - i0
+        k = i0 * nx + j0
+        zf = self.z.ravel()
+        z00, z01 = zf.take(k), zf.take(k + 1)
+        z10, z11 = zf.take(k + nx), zf.take(k + nx + 1)
+        a = z01 - z00
+        b = z11 - z10
+        lo = z00 + a * wx
+        hi = z10 + b * wx
+        z = lo + (hi - lo) * wy
+        gx = (a + (b - a) * wy) * inv
+        gy = (hi - lo) * inv
+        return z, gx, gy
+
     def distance_to_step(self, xy: np.ndarray) -> np.ndarray:
         """Distance (m) from the nearest node to the nearest height step."""
         fj, fi = self._frac(xy)
@@ -182,7 +221,12 @@ def _illinois(f, lo, hi, f_lo, f_hi, steps: int) -> np.ndarray:
 
 
 def _exact_bisect(o, d, lo, hi, height_m, cell_m, steps):
-    """Bisection of ``z_ray - h`` on the exact heights; returns (t, still_above)."""
+    """Bisection of ``z_ray - h`` on the exact heights.
+
+    Returns ``(t, hi, still_above, step_m)``: the crossing, the bracket's far end, rays
+    whose bracket held no crossing, and the rise of the exact surface across the final
+    bracket (a vertical face where it is more than the ray's own descent).
+    """
 
     def g(rows, t):
         p = o[rows] + t[:, None] * d[rows]
@@ -216,7 +260,9 @@ def _exact_bisect(o, d, lo, hi, height_m, cell_m, steps):
         g_hi = np.where(up, g_hi, g_mid)
     denom = g_lo - g_hi
     w = np.where(denom > 1e-12, g_lo / np.where(denom > 1e-12, denom, 1.0), 0.5)
-    return lo + np.clip(w, 0.0, 1.0) * (hi - lo), hi, g_hi > 0.0
+    # surface rise over the bracket: (z_ray(hi) - g_hi) - (z_ray(lo) - g_lo)
+    step_m = (hi - lo) * d[:, 2] + denom
+    return lo + np.clip(w, 0.0, 1.0) * (hi - lo), hi, g_hi > 0.0, step_m
 
 
 def intersect_heightfield(
@@ -225,13 +271,16 @@ def intersect_heightfield(
     raster: HeightRaster,
     surface: Surface,
     *,
+    t_guess: np.ndarray | None = None,
     march_steps: int = 16,
     bisection_steps: int = 10,
     tol_m: float = 5e-4,
     above_m: float = 0.25,
     below_m: float = 0.08,
+    face_m: float = 2e-3,
+    details: bool = False,
     _depth: int = 0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+):
     """Distance along downward rays to their first crossing of the heightfield.
 
     Parameters
@@ -242,12 +291,21 @@ def intersect_heightfield(
         Heights for bracketing.
     surface : callable
         Exact vectorised surface: ``xy (k, 2) -> (z, material, label)``.
+    t_guess : (m,) float, optional
+        A first guess of each crossing (e.g. from the raster at a flat-ground crossing);
+        default: the raster height under the origin.
     tol_m
         Largest difference between the bilinear raster and the exact surface at the
         raster crossing that is finished by a Newton step instead of exact bisection.
     above_m, below_m
         The march covers from *above_m* above to *below_m* below the fixed-point guess
         (more than a curb height above).
+    face_m
+        A bisected hit is on a vertical face when the exact surface rises by more than
+        this across the final bracket.
+    details : bool
+        Also return ``detail`` (uint8 :class:`HitDetail` codes) and ``step_m`` (the
+        height of the face a ``FACE`` hit is on, else 0).
 
     Returns
     -------
@@ -255,6 +313,8 @@ def intersect_heightfield(
         Distance to the crossing, ``inf`` where none is found.
     material, label : (m,) uint8
         Of the surface at the crossing (0 where none).
+    detail, step_m : (m,) uint8 and float
+        Only with ``details=True``.
 
     >>> def step(xy):  # a 15 cm step up at x = 2
     ...     z = np.where(xy[:, 0] > 2.0, 0.15, 0.0)
@@ -262,23 +322,36 @@ def intersect_heightfield(
     >>> r = HeightRaster.from_heights(lambda xy: step(xy)[0], (0, -1, 5, 1), 0.05)
     >>> o = np.array([[0.0, 0.0, 2.0]])
     >>> d = np.array([[2.0, 0.0, -1.93]]) / np.hypot(2.0, 1.93)
-    >>> t, mat, lab = intersect_heightfield(o, d, r, step)
+    >>> t, mat, lab, detail, step_m = intersect_heightfield(o, d, r, step, details=True)
     >>> (o + t[:, None] * d).round(3).tolist()  # on the vertical face of the step
     [[2.0, 0.0, 0.07]]
+    >>> int(detail[0]) == HitDetail.FACE, round(float(step_m[0]), 3)
+    (True, 0.15)
     """
     m = len(origins)
     t_out = np.full(m, np.inf)
     mat_out = np.zeros(m, np.uint8)
     lab_out = np.zeros(m, np.uint8)
-    if m == 0:
+    det_out = np.zeros(m, np.uint8)
+    step_out = np.zeros(m)
+
+    def result():
+        if details:
+            return t_out, mat_out, lab_out, det_out, step_out
         return t_out, mat_out, lab_out
+
+    if m == 0:
+        return result()
     dz = dirs[:, 2]
     down = -dz
     o_xy, d_xy, o_z = origins[:, :2], dirs[:, :2], origins[:, 2]
     # 1. fixed point on the raster, t = (z0 - h(xy(t))) / down
-    t = (o_z - raster.nearest(o_xy)) / down
+    if t_guess is None:
+        t = (o_z - raster.nearest(o_xy)) / down
+    else:
+        t = np.asarray(t_guess, dtype=float)
     t_prev = t
-    for _ in range(3):
+    for _ in range(2):
         t_prev = t
         t = np.maximum((o_z - raster.nearest(o_xy + t[:, None] * d_xy)) / down, 0.0)
     horiz = np.hypot(d_xy[:, 0], d_xy[:, 1])
@@ -305,29 +378,29 @@ def intersect_heightfield(
         march_steps,
     )
     rows = np.concatenate([fast_rows, slow_rows[s_rows]])
+    n_fast = len(fast_rows)
+    o_r, d_r = origins[rows], dirs[rows]
     cell_t = 2.0 * raster.cell_m / np.maximum(horiz[fast_rows], 1e-6)
     t_f = t[fast_rows]
     lo_w = np.concatenate([np.maximum(t_f - cell_t, 0.0), low_s])
     hi_w = np.concatenate([t_f + cell_t, hiw_s])
-    n_fast = len(fast_rows)
-    o_r, d_r = origins[rows], dirs[rows]
 
     # 2. on the bilinear raster: Newton steps for fast rays, Illinois in slow brackets
     def f(rr: np.ndarray, tt: np.ndarray) -> np.ndarray:
         p = o_r[rr] + tt[:, None] * d_r[rr]
         return p[:, 2] - raster.bilinear(p[:, :2])
 
-    def rate_at(rr: np.ndarray, tt: np.ndarray) -> np.ndarray:
-        p = o_r[rr] + tt[:, None] * d_r[rr]
-        gx, gy = raster.gradient(p[:, :2])
-        return -d_r[rr, 2] + gx * d_r[rr, 0] + gy * d_r[rr, 1]  # -df/dt
-
-    fr = np.arange(n_fast)
     t_r = np.empty(len(rows))
+    rate = np.empty(len(rows))
+    o_f, d_f = o_r[:n_fast], d_r[:n_fast]
     tf = t_f.copy()
     for _ in range(2):
-        tf = tf + f(fr, tf) / np.maximum(rate_at(fr, tf), 1e-3)
+        p = o_f + tf[:, None] * d_f
+        zb, gx, gy = raster.bilinear_grad(p[:, :2])
+        rf = np.maximum(-d_f[:, 2] + gx * d_f[:, 0] + gy * d_f[:, 1], 1e-3)  # -df/dt
+        tf = tf + (p[:, 2] - zb) / rf
     t_r[:n_fast] = tf
+    rate[:n_fast] = rf
     ok = np.ones(len(rows), bool)
     sr = np.arange(n_fast, len(rows))
     if len(sr):
@@ -344,27 +417,30 @@ def intersect_heightfield(
             4,
         )
         t_r[sr] = np.where(ok_s, t_ill, 0.5 * (lo_s + hi_s))
+        p = o_r[sr] + t_r[sr, None] * d_r[sr]
+        _, gx, gy = raster.bilinear_grad(p[:, :2])
+        rate[sr] = -d_r[sr, 2] + gx * d_r[sr, 0] + gy * d_r[sr, 1]
 
     # 3. one exact evaluation; Newton step where it agrees with the raster
     p = o_r + t_r[:, None] * d_r
     z_e, mat, lab = surface(p[:, :2])
     g = p[:, 2] - np.asarray(z_e, dtype=float)
-    rate = rate_at(np.arange(len(rows)), t_r)
     good = ok & (np.abs(g) < tol_m) & (rate > 1e-3)
     t_g = t_r + np.where(good, g / np.where(good, rate, 1.0), 0.0)
-    t_out[rows[good]] = t_g[good]
-    mat_out[rows[good]] = np.asarray(mat, dtype=np.uint8)[good]
-    lab_out[rows[good]] = np.asarray(lab, dtype=np.uint8)[good]
+    dst = rows[good]
+    t_out[dst] = t_g[good]
+    mat_out[dst] = np.asarray(mat, dtype=np.uint8)[good]
+    lab_out[dst] = np.asarray(lab, dtype=np.uint8)[good]
 
     # 4. exact bisection elsewhere
     hard = np.flatnonzero(~good)
     if len(hard) == 0:
-        return t_out, mat_out, lab_out
+        return result()
 
     def height_only(xy: np.ndarray) -> np.ndarray:
         return surface(xy)[0]
 
-    t_h, hi_h, above = _exact_bisect(
+    t_h, hi_h, above, step_h = _exact_bisect(
         o_r[hard],
         d_r[hard],
         lo_w[hard].copy(),
@@ -379,13 +455,16 @@ def intersect_heightfield(
         _, mq, lq = surface(q[:, :2])
         dst = rows[hard[fine]]
         t_out[dst], mat_out[dst], lab_out[dst] = t_h[fine], mq, lq
+        face = step_h[fine] > face_m
+        det_out[dst] = np.where(face, HitDetail.FACE, HitDetail.RELIEF)
+        step_out[dst] = np.where(face, step_h[fine], 0.0)
     # still above the exact surface (the raster put a step down too early): trace on
     # from the end of the bracket
     over = np.flatnonzero(above)
     if len(over) and _depth < 2:
         idx = hard[over]
         start = o_r[idx] + hi_h[over, None] * d_r[idx]
-        more, mm, lm = intersect_heightfield(
+        more = intersect_heightfield(
             start,
             d_r[idx],
             raster,
@@ -395,8 +474,11 @@ def intersect_heightfield(
             tol_m=tol_m,
             above_m=above_m,
             below_m=below_m,
+            face_m=face_m,
+            details=True,
             _depth=_depth + 1,
         )
         dst = rows[idx]
-        t_out[dst], mat_out[dst], lab_out[dst] = hi_h[over] + more, mm, lm
-    return t_out, mat_out, lab_out
+        t_out[dst] = hi_h[over] + more[0]
+        mat_out[dst], lab_out[dst], det_out[dst], step_out[dst] = more[1:]
+    return result()

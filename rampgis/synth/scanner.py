@@ -11,10 +11,27 @@ each ray is intersected
   samples the vertical curb faces at the height discontinuities, and
 * analytically with the obstacles (:mod:`rampgis.synth.obstacles`);
 
-the first hit wins, so cars, poles, trees and pedestrians cast occlusion shadows.
-Density falls with range by construction, range noise is added along the ray, and the
-16-bit intensity follows a log-reflectance model (material reflectance, incidence angle,
-residual range falloff, speckle) quantised to 8 bits x 257 like the real crops.
+the first hit wins, so cars, poles, trees, pedestrians and building walls (the scene's
+:attr:`~rampgis.synth.surfaces.StreetScene.buildings`, traced as prisms over the bare
+ground) cast occlusion shadows. Density falls with range by construction, range noise
+is added along the ray, and the 16-bit intensity follows a log-power model quantised to
+8 bits x 257 like the real crops:
+
+* received power is reflectance times ``cos(incidence) ** incidence_exponent``, with
+  the incidence from the true normal of what was hit: the raster normal on smooth
+  ground, finite differences of the exact surface on relief finer than the raster
+  (warning-surface domes), the face normal on vertical faces (curbs, lips, the walls of
+  joint grooves), the analytic normal on obstacles (random leaf orientations in tree
+  crowns);
+* the beam has a footprint (diameter ``beam_exit_diameter_m + beam_divergence_rad *
+  range``, stretched by ``1 / cos(incidence)`` along the scan line): on concrete and
+  the other paved surfaces off the road, the power is the footprint-weighted mean over
+  three nodes along it (3-point Gauss-Hermite rule), each with its own material and
+  incidence. A 12 mm joint is thus seen by every return whose footprint touches it, not
+  only by the few rays that land in it; its groove wall faces the scanner and returns
+  more power than the grazing pavement, so joints, the curb line and the warning
+  surface's frame show as the bright lines of the real crops;
+* residual range falloff after the scanner's range correction, and speckle.
 
 Examples
 --------
@@ -32,6 +49,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from rampgis.errors import InputDataError
+from rampgis.synth.materials import Material
 from rampgis.synth.obstacles import (
     OBSTACLE_CLASS,
     OBSTACLE_MATERIAL,
@@ -39,7 +57,7 @@ from rampgis.synth.obstacles import (
     Obstacle,
     ObstacleKind,
 )
-from rampgis.synth.raycast import HeightRaster, intersect_heightfield
+from rampgis.synth.raycast import HeightRaster, HitDetail, intersect_heightfield
 from rampgis.synth.trajectory import (
     GROUND_THETA_MAX,
     Profiles,
@@ -50,7 +68,14 @@ from rampgis.synth.trajectory import (
     ray_geometry,
 )
 
-__all__ = ["ScannerConfig", "ScanResult", "scan"]
+__all__ = [
+    "FOOTPRINT_MATERIALS",
+    "FOOTPRINT_NODES",
+    "CURB_FACE_MIN_M",
+    "ScannerConfig",
+    "ScanResult",
+    "scan",
+]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -107,8 +132,16 @@ class ScannerConfig:
         (dark aggregate surfaces such as asphalt are more heterogeneous).
     intensity_bits : int
         Effective resolution of the intensity (8: values are multiples of 257).
-    obstacle_cos_incidence : float
-        Incidence cosine assumed for obstacle returns (their normals are not traced).
+    beam_exit_diameter_m, beam_divergence_rad : float
+        Beam diameter at the exit and its full-angle divergence: the footprint
+        diameter at range ``R`` is ``exit + divergence * R`` (1/e^2, before the
+        ``1 / cos(incidence)`` stretch on the surface).
+    footprint : bool
+        Mix the power over the beam footprint (off: the centre ray only).
+    face_cos_factor : float
+        Mean ``|cos|`` between a joint-groove wall's normal and the ray's horizontal
+        direction (the wall's orientation is not traced: ``2 / pi`` for walls of any
+        orientation).
     second_pass : bool
         Drive every trajectory a second time in the other direction (other lane).
     second_pass_shift_m : tuple of float
@@ -142,12 +175,15 @@ class ScannerConfig:
     speckle_db: float = 0.9
     speckle_db_extra_dark: float = 0.6
     intensity_bits: int = 8
-    obstacle_cos_incidence: float = 0.7
+    beam_exit_diameter_m: float = 0.007
+    beam_divergence_rad: float = 0.0005
+    footprint: bool = True
+    face_cos_factor: float = 0.6366
     second_pass: bool = False
     second_pass_shift_m: tuple[float, float, float] = (0.004, -0.003, 0.006)
     raster_cell_m: float = 0.05
     march_steps: int = 16
-    bisection_steps: int = 10
+    bisection_steps: int = 8
     chunk_rays: int = 250_000
 
     def __post_init__(self) -> None:
@@ -197,7 +233,8 @@ class ScanResult:
         ``scene.surface_info`` labels on the ground (2, or 120-125 on ramps) and
         :data:`~rampgis.synth.obstacles.OBSTACLE_CLASS` codes on obstacles.
     material : (n,) uint8
-        Ground material code, or ``200 + ObstacleKind`` on obstacles.
+        Ground material code (``CURB_FACE`` or ``JOINT`` on vertical faces), ``WALL`` on
+        building walls, ``200 + ObstacleKind`` on the other obstacles.
     obstacle_kind : (n,) uint8
         0 on the ground, else the :class:`~rampgis.synth.obstacles.ObstacleKind`.
     range_m : (n,) float32
@@ -263,97 +300,136 @@ class ScanResult:
 
 # --------------------------------------------------------------------------- scanning
 
-
-def _first_hits(g_ids, g_t, ob_ids, ob_t, ob_kind):
-    """Merge ground and obstacle hits (both sorted by ray id): the nearer one wins.
-
-    Returns ray ids, distances, obstacle kinds (0: ground) and, for ground hits, the
-    index into the ground arrays (-1 for obstacle hits).
-    """
-    g_idx = np.flatnonzero(np.isfinite(g_t))
-    ids, t = g_ids[g_idx], g_t[g_idx]
-    kind = np.zeros(len(ids), np.uint8)
-    if len(ob_ids) == 0:
-        return ids, t, kind, g_idx
-    pos = np.minimum(np.searchsorted(ids, ob_ids), max(len(ids) - 1, 0))
-    match = (ids[pos] == ob_ids) if len(ids) else np.zeros(len(ob_ids), bool)
-    pm = pos[match]
-    nearer = ob_t[match] < t[pm]
-    t[pm[nearer]] = ob_t[match][nearer]
-    kind[pm[nearer]] = ob_kind[match][nearer]
-    g_idx[pm[nearer]] = -1
-    rest = ~match
-    return (
-        np.concatenate([ids, ob_ids[rest]]),
-        np.concatenate([t, ob_t[rest]]),
-        np.concatenate([kind, ob_kind[rest]]),
-        np.concatenate([g_idx, np.full(int(rest.sum()), -1)]),
+#: Ground materials whose returns are mixed over the beam footprint: paved and planted
+#: surfaces off the road (the asphalt has no joints to show).
+FOOTPRINT_MATERIALS: tuple[int, ...] = tuple(
+    int(m)
+    for m in (
+        Material.CONCRETE,
+        Material.CONCRETE_GUTTER,
+        Material.DWS,
+        Material.JOINT,
+        Material.SOIL,
+        Material.GRASS,
     )
+)
+#: A vertical face at least this tall is a curb face (``CURB_FACE``); lower ones are the
+#: walls of joint grooves and lips (``JOINT``).
+CURB_FACE_MIN_M = 0.015
+#: Random footprint points per return, besides its centre.
+FOOTPRINT_NODES = 2
+_FD_STEP_M = 0.002  # finite-difference step of exact normals
 
 
-def _obstacle_hits(
-    prof: Profiles,
-    obstacles: Sequence[Obstacle],
-    thetas: np.ndarray,
-    cfg: ScannerConfig,
-    rng: np.random.Generator,
-):
-    """Rays of the chunk that hit an obstacle: flat ray ids, distances, kinds."""
-    n_a = len(thetas)
+@dataclass
+class _ObstacleWindows:
+    """The profiles that can see one obstacle and their angle index ranges."""
+
+    obstacle: Obstacle
+    profile: np.ndarray  # sorted profile indices
+    i0: np.ndarray
+    i1: np.ndarray
+
+    def chunk(self, c0: int, c1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Profiles ``c0 <= p < c1`` (as chunk-local indices) and their ranges."""
+        a, b = np.searchsorted(self.profile, (c0, c1))
+        return self.profile[a:b] - c0, self.i0[a:b], self.i1[a:b]
+
+
+def _obstacle_windows(prof: Profiles, obstacles, thetas, cfg) -> list[_ObstacleWindows]:
     step = np.deg2rad(cfg.angular_step_deg)
-    ids, ts, kinds = [], [], []
+    out = []
     for ob in obstacles:
-        c, r = ob.center, ob.radius
-        rel = c[None, :] - prof.pos
-        dist_plane = np.einsum("ij,ij->i", rel, prof.normal)
-        reach = np.linalg.norm(rel, axis=1) - r
-        near = np.flatnonzero((np.abs(dist_plane) < r) & (reach < cfg.max_range_m))
-        if len(near) == 0:
-            continue
-        rel_n = rel[near]
-        a = -rel_n[:, 2]  # along e_down
-        b = np.einsum("ij,ij->i", rel_n, prof.e_side[near])
-        phi = np.arctan2(b, a) - prof.roll[near]
-        rho = np.hypot(a, b)
-        slice_r = np.sqrt(np.maximum(r * r - dist_plane[near] ** 2, 0.0))
-        half = np.where(
-            rho > slice_r, np.arcsin(np.minimum(slice_r / np.maximum(rho, 1e-9), 1.0)), np.pi
+        near, i0, i1 = ob.ray_windows(
+            prof.pos, prof.normal, prof.e_side, prof.roll, float(thetas[0]), step, len(thetas),
+            cfg.max_range_m,
         )
-        i0 = np.clip(np.floor((phi - half - thetas[0]) / step).astype(np.int64) - 1, 0, n_a)
-        i1 = np.clip(np.ceil((phi + half - thetas[0]) / step).astype(np.int64) + 2, 0, n_a)
+        keep = i1 > i0
+        if keep.any():
+            out.append(_ObstacleWindows(ob, near[keep], i0[keep], i1[keep]))
+    return out
+
+
+def _obstacle_hits(pr: Profiles, c0: int, windows, thetas, cfg, rng):
+    """Rays of the chunk that hit an obstacle: flat ray ids, distances, kinds, normals.
+
+    Only the nearest obstacle hit of each ray is kept; ids are sorted.
+    """
+    n_a = len(thetas)
+    ids, ts, kinds, normals = [], [], [], []
+    for win in windows:
+        near, i0, i1 = win.chunk(c0, c0 + len(pr))
         rows, ai = ragged_indices(i0, i1)
         if len(ai) == 0:
             continue
         pi = near[rows]
-        o, d = ray_geometry(prof, pi, thetas[ai], cfg)
-        t = ob.intersect(o, d, rng=rng)
-        hit = np.isfinite(t) & (t <= cfg.max_range_m)
+        o, d = ray_geometry(pr, pi, thetas[ai], cfg)
+        t, nrm = win.obstacle.hit(o, d, rng=rng)
+        hit = np.flatnonzero(t <= cfg.max_range_m)
         ids.append(pi[hit] * n_a + ai[hit])
         ts.append(t[hit])
-        kinds.append(np.full(int(hit.sum()), int(ob.kind), np.uint8))
+        kinds.append(np.full(len(hit), int(win.obstacle.kind), np.uint8))
+        normals.append(nrm[hit])
     if not ids:
-        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.uint8)
-    ids_a, ts_a, kinds_a = np.concatenate(ids), np.concatenate(ts), np.concatenate(kinds)
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.uint8), np.zeros((0, 3))
+    ids_a, ts_a = np.concatenate(ids), np.concatenate(ts)
     order = np.lexsort((ts_a, ids_a))
-    ids_a, ts_a, kinds_a = ids_a[order], ts_a[order], kinds_a[order]
-    first = np.concatenate([[True], ids_a[1:] != ids_a[:-1]]) if len(ids_a) else np.zeros(0, bool)
-    return ids_a[first], ts_a[first], kinds_a[first]
+    ids_a = ids_a[order]
+    first = np.flatnonzero(np.concatenate([[True], ids_a[1:] != ids_a[:-1]]))
+    sel = order[first]
+    return ids_a[first], ts_a[sel], np.concatenate(kinds)[sel], np.concatenate(normals)[sel]
+
+
+def _first_hits(g_ids, g_t, ob_ids, ob_t):
+    """Merge ground and obstacle hits (both sorted by ray id): the nearer one wins.
+
+    Returns ray ids, distances, the index into the ground arrays (-1 for obstacle
+    hits) and the index into the obstacle arrays (-1 for ground hits).
+    """
+    g_idx = np.flatnonzero(np.isfinite(g_t))
+    ids, t = g_ids[g_idx], g_t[g_idx]
+    o_idx = np.full(len(ids), -1)
+    if len(ob_ids) == 0:
+        return ids, t, g_idx, o_idx
+    pos = np.minimum(np.searchsorted(ids, ob_ids), max(len(ids) - 1, 0))
+    match = (ids[pos] == ob_ids) if len(ids) else np.zeros(len(ob_ids), bool)
+    om = np.flatnonzero(match)
+    pm = pos[om]
+    nearer = ob_t[om] < t[pm]
+    t[pm[nearer]] = ob_t[om[nearer]]
+    g_idx[pm[nearer]] = -1
+    o_idx[pm[nearer]] = om[nearer]
+    rest = np.flatnonzero(~match)
+    return (
+        np.concatenate([ids, ob_ids[rest]]),
+        np.concatenate([t, ob_t[rest]]),
+        np.concatenate([g_idx, np.full(len(rest), -1)]),
+        np.concatenate([o_idx, rest]),
+    )
+
+
+def _power(reflectance, cos_inc, cfg) -> np.ndarray:
+    """Received power (linear, relative to ``reflectance_ref`` at normal incidence)."""
+    cos = np.clip(cos_inc, 0.02, 1.0)
+    return (reflectance / cfg.reflectance_ref) * cos**cfg.incidence_exponent
 
 
 def _intensity(
+    power: np.ndarray,
     reflectance: np.ndarray,
-    cos_inc: np.ndarray,
     range_m: np.ndarray,
     cfg: ScannerConfig,
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """16-bit intensity from reflectance, incidence and range (log model + speckle)."""
-    refl_db = 10.0 * np.log10(np.maximum(reflectance, 1e-4) / cfg.reflectance_ref)
-    p_db = (
-        refl_db
-        + 10.0 * cfg.incidence_exponent * np.log10(np.clip(cos_inc, 0.02, 1.0))
-        - 10.0 * cfg.range_exponent * np.log10(np.maximum(range_m, 0.5) / cfg.range_ref_m)
+    """16-bit intensity from the received power and range (log model + speckle).
+
+    *power* is relative to ``reflectance_ref`` at normal incidence (:func:`_power_db`);
+    *reflectance* the footprint's mean reflectance, which sets the speckle.
+    """
+    p_db = 10.0 * np.log10(np.maximum(power, 1e-6)) - 10.0 * cfg.range_exponent * np.log10(
+        np.maximum(range_m, 0.5) / cfg.range_ref_m
     )
+    refl_db = 10.0 * np.log10(np.maximum(reflectance, 1e-4) / cfg.reflectance_ref)
     sigma = cfg.speckle_db + cfg.speckle_db_extra_dark * np.maximum(-refl_db, 0.0)
     p_db = p_db + sigma * rng.standard_normal(len(p_db))
     raw = cfg.intensity_ref + cfg.intensity_per_db * p_db
@@ -362,10 +438,12 @@ def _intensity(
 
 
 def _surface_of(scene):
-    """``xy -> (z, material, label)`` of *scene*, in one call when it offers ``evaluate``."""
-    evaluate = getattr(scene, "evaluate", None)
-    if callable(evaluate):
-        return evaluate
+    """``xy -> (z, material, label)`` of *scene*'s ground: its ``ground`` (the bare
+    ground, walls traced separately), else its ``evaluate``, else its two functions."""
+    for name in ("ground", "evaluate"):
+        fn = getattr(scene, name, None)
+        if callable(fn):
+            return fn
 
     def surface(xy: np.ndarray):
         mat, lab = scene.surface_info(xy)
@@ -394,8 +472,10 @@ def scan(
     Parameters
     ----------
     scene
-        A street scene: ``trajectories``, ``height_m(xy)``, ``surface_info(xy)``,
-        ``bounds_m``.
+        A street scene: ``trajectories``, ``bounds_m`` and its ground, as
+        ``ground(xy)`` or ``evaluate(xy)`` (``-> (z, material, label)``) or
+        ``height_m(xy)`` with ``surface_info(xy)``; optionally ``buildings``
+        (:class:`~rampgis.synth.obstacles.Building` prisms standing on that ground).
     config
         Scanner parameters (default :class:`ScannerConfig`).
     rng
@@ -425,23 +505,26 @@ def scan(
 
     prof = drive_profiles(scene, cfg, bounds, rng)
     surface = _surface_of(scene)
-    raster = HeightRaster.from_heights(scene.height_m, bounds, cfg.raster_cell_m)
+    raster = HeightRaster.from_heights(lambda xy: surface(xy)[0], bounds, cfg.raster_cell_m)
     z_lo = float(raster.z.min())
+    z_hi = float(raster.z.max())
     step = np.deg2rad(cfg.angular_step_deg)
     th_max = np.deg2rad(90.0 + cfg.max_elevation_deg)
     thetas = np.arange(-np.floor(th_max / step), np.floor(th_max / step) + 1) * step
     n_a = len(thetas)
     per_chunk = max(1, cfg.chunk_rays // int(np.sum(np.abs(thetas) <= GROUND_THETA_MAX)))
-    # obstacles that can occlude or be seen in this tile
-    obs = [
+    # obstacles (and building walls) that can occlude or be seen in this tile
+    occluders = [*obstacles, *getattr(scene, "buildings", ())]
+    occluders = [
         o
-        for o in obstacles
+        for o in occluders
         if distance_to_box(o.center[None, :2], bounds)[0] <= cfg.max_range_m + o.radius
     ]
+    windows = _obstacle_windows(prof, occluders, thetas, cfg)
     parts: list[ScanResult] = []
     n_rays = 0
     xmin, ymin, xmax, ymax = bounds
-    z_hi = float(raster.z.max())
+    margin = 0.5
     for c0 in range(0, len(prof), per_chunk):
         pr = prof.take(slice(c0, c0 + per_chunk))
         # ground candidates: rays whose flat-ground guess lands in the tile (with a
@@ -456,7 +539,6 @@ def scan(
         h_guess = raster(o[:, :2] + np.minimum(t_flat, 1e3)[:, None] * d[:, :2])
         t_guess = np.where(ok, (o[:, 2] - h_guess) / safe_down, np.inf)
         g_xy = o[:, :2] + np.minimum(t_guess, 1e3)[:, None] * d[:, :2]
-        margin = 0.5
         cand = (
             ok
             & (t_guess <= cfg.max_range_m + 0.5)
@@ -466,7 +548,7 @@ def scan(
             & (g_xy[:, 1] >= ymin - margin)
             & (g_xy[:, 1] < ymax + margin)
         )
-        ob_ids, ob_t, ob_kind = _obstacle_hits(pr, obs, thetas, cfg, rng)
+        ob_ids, ob_t, ob_kind, ob_n = _obstacle_hits(pr, c0, windows, thetas, cfg, rng)
         flat_ids = pi * n_a + ai  # sorted, unique
         if len(ob_ids):
             # skip ground tracing for rays an obstacle stops well before the ground
@@ -475,17 +557,19 @@ def scan(
             cand &= ~blocked
         gi = np.flatnonzero(cand)
         n_rays += len(gi)
-        t_g, mat_g, lab_g = intersect_heightfield(
+        t_g, mat_g, lab_g, det_g, step_g = intersect_heightfield(
             o[gi],
             d[gi],
             raster,
             surface,
+            t_guess=t_guess[gi],
             march_steps=cfg.march_steps,
             bisection_steps=cfg.bisection_steps,
+            details=True,
         )
-        ids, t, kind, g_idx = _first_hits(flat_ids[gi], t_g, ob_ids, ob_t, ob_kind)
-        keep = (t >= cfg.min_range_m) & (t <= cfg.max_range_m)
-        ids, t, kind, g_idx = ids[keep], t[keep], kind[keep], g_idx[keep]
+        ids, t, g_idx, o_idx = _first_hits(flat_ids[gi], t_g, ob_ids, ob_t)
+        keep = np.flatnonzero((t >= cfg.min_range_m) & (t <= cfg.max_range_m))
+        ids, t, g_idx, o_idx = ids[keep], t[keep], g_idx[keep], o_idx[keep]
         rpi, rai = ids // n_a, ids % n_a
         on_ground = g_idx >= 0
         ro = np.empty((len(ids), 3))
@@ -496,18 +580,33 @@ def scan(
             off = ~on_ground
             ro[off], rd[off] = ray_geometry(pr, rpi[off], thetas[rai[off]], cfg)
         hit = ro + t[:, None] * rd
-        inside = (hit[:, 0] >= xmin) & (hit[:, 0] < xmax) & (hit[:, 1] >= ymin) & (hit[:, 1] < ymax)
-        if not inside.any():
+        inside = np.flatnonzero(
+            (hit[:, 0] >= xmin) & (hit[:, 0] < xmax) & (hit[:, 1] >= ymin) & (hit[:, 1] < ymax)
+        )
+        if not len(inside):
             continue
-        sel = np.flatnonzero(inside)
-        gsel = g_idx[sel]
-        on_ground = gsel >= 0
-        mat = np.zeros(len(sel), np.uint8)
-        lab = np.zeros(len(sel), np.uint8)
-        mat[on_ground] = mat_g[gsel[on_ground]]
-        lab[on_ground] = lab_g[gsel[on_ground]]
-        hits = _Hits(rpi[sel], rai[sel], ro[sel], rd[sel], hit[sel], t[sel], kind[sel], mat, lab)
-        parts.append(_returns(cfg, pr, thetas, hits, raster, lut, rng))
+        gsel, osel = g_idx[inside], o_idx[inside]
+        ground = gsel >= 0
+        gs, os_ = gsel[ground], osel[~ground]
+        k = len(inside)
+        hits = _Hits(
+            pi=rpi[inside],
+            ai=rai[inside],
+            o=ro[inside],
+            d=rd[inside],
+            xyz=hit[inside],
+            t=t[inside],
+            kind=np.zeros(k, np.uint8),
+            material=np.zeros(k, np.uint8),
+            label=np.zeros(k, np.uint8),
+            detail=np.zeros(k, np.uint8),
+            step_m=np.zeros(k),
+            normal=np.zeros((k, 3)),
+        )
+        hits.material[ground], hits.label[ground] = mat_g[gs], lab_g[gs]
+        hits.detail[ground], hits.step_m[ground] = det_g[gs], step_g[gs]
+        hits.kind[~ground], hits.normal[~ground] = ob_kind[os_], ob_n[os_]
+        parts.append(_returns(cfg, pr, thetas, hits, raster, surface, lut, rng))
     result = ScanResult.concatenate(parts)
     result.stats.update({"rays": n_rays, "profiles": len(prof)})
     log.debug(
@@ -529,30 +628,120 @@ class _Hits:
     kind: np.ndarray  # obstacle kind, 0: ground
     material: np.ndarray  # ground material
     label: np.ndarray  # ground label
+    detail: np.ndarray  # ground HitDetail code
+    step_m: np.ndarray  # height of the face of a FACE hit
+    normal: np.ndarray  # obstacle normal (rows of ground hits unused)
 
 
-def _returns(cfg, pr: Profiles, thetas, h: _Hits, raster, lut, rng) -> ScanResult:
+def _face_cos(xy, d, raster, cfg) -> np.ndarray:
+    """Incidence cosine on vertical faces at *xy*: the face normal is the raster's
+    downhill direction where the raster resolves the step, else of unknown orientation
+    (``face_cos_factor``)."""
+    gx, gy = raster.gradient(xy)
+    g = np.hypot(gx, gy)
+    horiz = np.hypot(d[:, 0], d[:, 1])
+    resolved = g > 0.5
+    cos_res = np.abs(d[:, 0] * gx + d[:, 1] * gy) / np.maximum(g, 1e-9)
+    return np.where(resolved, cos_res, cfg.face_cos_factor * horiz)
+
+
+def _exact_cos(xyz, d, surface) -> np.ndarray:
+    """Incidence cosine from finite differences of the exact surface at hits *xyz*."""
+    e = _FD_STEP_M
+    m = len(xyz)
+    probe = np.concatenate([xyz[:, :2] + (e, 0.0), xyz[:, :2] + (0.0, e)])
+    z = np.asarray(surface(probe)[0], dtype=float)
+    gx = (z[:m] - xyz[:, 2]) / e
+    gy = (z[m:] - xyz[:, 2]) / e
+    return np.abs(-gx * d[:, 0] - gy * d[:, 1] + d[:, 2]) / np.sqrt(1.0 + gx * gx + gy * gy)
+
+
+def _footprint_power(xyz, d, cos_c, power_c, range_m, raster, surface, lut, cfg, rng):
+    """Power mixed over the beam footprint: the centre and ``FOOTPRINT_NODES`` random
+    points of the Gaussian footprint (equal weights, a Monte Carlo estimate whose
+    scatter adds to the speckle).
+
+    The footprint is the beam's Gaussian spot (sigma = diameter / 4 across the beam)
+    projected on the local plane: stretched by ``1 / cos(incidence)`` along the ray's
+    horizontal direction. Returns the mixed power and the mixed reflectance.
+    """
+    m = len(xyz)
+    k = FOOTPRINT_NODES
+    horiz = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+    ux, uy = d[:, 0] / horiz, d[:, 1] / horiz
+    sigma = 0.25 * (cfg.beam_exit_diameter_m + cfg.beam_divergence_rad * range_m)
+    along = rng.standard_normal((k, m)) * (sigma / np.maximum(cos_c, 0.1))
+    across = rng.standard_normal((k, m)) * sigma
+    nodes = np.empty((k * m, 2))
+    nodes[:, 0] = (xyz[:, 0] + along * ux - across * uy).ravel()
+    nodes[:, 1] = (xyz[:, 1] + along * uy + across * ux).ravel()
+    z_n, mat_n, _ = surface(nodes)
+    gx, gy = raster.gradient(xyz[:, :2])
+    plane = xyz[:, 2] + along * (gx * ux + gy * uy) + across * (gy * ux - gx * uy)
+    dz_n = np.asarray(z_n, dtype=float) - plane.ravel()
+    mat_n = np.asarray(mat_n, dtype=np.uint8)
+    refl_n = lut[mat_n]
+    cos_n = np.tile(cos_c, k)
+    horiz_n = np.tile(horiz, k)
+    groove = (mat_n == Material.JOINT) & (np.abs(dz_n) < CURB_FACE_MIN_M)
+    cos_n[groove] = cfg.face_cos_factor * horiz_n[groove]
+    # a node beyond the centre and above its plane: that part of the beam meets a face
+    face = (along.ravel() > 0) & (dz_n > CURB_FACE_MIN_M)
+    if face.any():
+        f = np.flatnonzero(face)
+        cos_n[f] = _face_cos(nodes[f], np.tile(d, (k, 1))[f], raster, cfg)
+        refl_n[f] = lut[Material.CURB_FACE]
+    power_n = _power(refl_n, cos_n, cfg).reshape(k, m)
+    power = (power_c + power_n.sum(axis=0)) / (k + 1)
+    return power, refl_n.reshape(k, m).sum(axis=0)
+
+
+def _returns(cfg, pr: Profiles, thetas, h: _Hits, raster, surface, lut, rng) -> ScanResult:
     """Classification, range noise and intensity of the kept hits of one chunk."""
     n = len(h.t)
     on_ground = h.kind == 0
     cls = h.label.copy()
     mat = h.material.copy()
+    cos_inc = np.abs(np.einsum("ij,ij->i", h.normal, h.d))
+    g = np.flatnonzero(on_ground)
+    if len(g):
+        nrm = raster.normals(h.xyz[g, :2])
+        cos_inc[g] = np.abs(np.einsum("ij,ij->i", nrm, h.d[g]))
+        relief = g[h.detail[g] == HitDetail.RELIEF]
+        if len(relief):
+            cos_inc[relief] = _exact_cos(h.xyz[relief], h.d[relief], surface)
+        face = g[h.detail[g] == HitDetail.FACE]
+        if len(face):
+            mat[face] = np.where(h.step_m[face] >= CURB_FACE_MIN_M, Material.CURB_FACE,
+                                 Material.JOINT)
+            cos_inc[face] = _face_cos(h.xyz[face, :2], h.d[face], raster, cfg)
+            small = h.step_m[face] < CURB_FACE_MIN_M
+            horiz = np.hypot(h.d[face, 0], h.d[face, 1])
+            cos_inc[face[small]] = cfg.face_cos_factor * horiz[small]
     refl = lut[mat]
-    cos_inc = np.full(n, cfg.obstacle_cos_incidence)
-    if on_ground.any():
-        nrm = raster.normals(h.xyz[on_ground, :2])
-        cos_inc[on_ground] = np.abs(np.einsum("ij,ij->i", nrm, h.d[on_ground]))
     for k in ObstacleKind:
         sel = h.kind == int(k)
-        cls[sel] = OBSTACLE_CLASS[k]
-        mat[sel] = OBSTACLE_MATERIAL[k]
-        refl[sel] = OBSTACLE_REFLECTANCE[k]
+        if sel.any():
+            cls[sel] = OBSTACLE_CLASS[k]
+            mat[sel] = OBSTACLE_MATERIAL[k]
+            refl[sel] = OBSTACLE_REFLECTANCE[k]
+    power = _power(refl, cos_inc, cfg)
+    refl_eff = refl.copy()
+    if cfg.footprint and len(g):
+        mix = g[np.isin(mat[g], FOOTPRINT_MATERIALS) & (h.detail[g] != HitDetail.FACE)]
+        if len(mix):
+            p_mix, refl_sum = _footprint_power(
+                h.xyz[mix], h.d[mix], cos_inc[mix], power[mix], h.t[mix], raster, surface,
+                lut, cfg, rng,
+            )
+            power[mix] = p_mix
+            refl_eff[mix] = (refl[mix] + refl_sum) / (FOOTPRINT_NODES + 1)
     t_noisy = h.t + cfg.range_noise_m * rng.standard_normal(n)
     xyz = h.o + t_noisy[:, None] * h.d
     pass_id = pr.pass_id[h.pi]
     if cfg.second_pass:
         xyz[pass_id == 1] += np.asarray(cfg.second_pass_shift_m)
-    inten = _intensity(refl, cos_inc, h.t, cfg, rng)
+    inten = _intensity(power, refl_eff, h.t, cfg, rng)
     theta = thetas[h.ai]
     time_s = pr.time_s[h.pi] + (theta + np.pi) / (2 * np.pi) / cfg.profile_rate_hz
     return ScanResult(

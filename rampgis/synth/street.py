@@ -11,7 +11,8 @@ the layout position, vectorised over points:
   nearest street centreline (a crown); gutter pan within ``gw`` of the curb, falling to
   the flow line at ``Gc``; curb step ``h``; sidewalk rising at ``c_sw`` away from the
   curb; a planter or lawn strip; then a building (a raised plateau behind a wall) or a
-  lawn;
+  lawn. With ``buildings=False`` the building footprint is bare ground at the height of
+  its wall base, for scanners that trace the walls as prisms (:meth:`Block.building`);
 * driveways are curb cuts: a 2 cm lip and an apron climbing to the sidewalk, with
   blended wings.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from rampgis.synth.materials import BUILDING, GROUND, Material
 
@@ -108,10 +110,42 @@ class Block:
         k = np.argmax(dist, axis=1)
         return dist[np.arange(len(x)), k], k
 
+    @property
+    def building_setback_m(self) -> float:
+        """Distance from the curb line to the building walls (or the lawn)."""
+        return self.sidewalk_width_m + self.strip_width_m
+
+    def building_polygon(self) -> np.ndarray | None:
+        """CCW footprint (k, 2) of the building, layout frame; ``None`` for a lawn.
+
+        It is the block polygon eroded by :attr:`building_setback_m`: the intersection
+        of the inward-shifted edge half-planes, exactly where :meth:`evaluate` starts
+        the building.
+        """
+        if self.interior != "building":
+            return None
+        inner = shapely.Polygon(self.polygon).buffer(
+            -self.building_setback_m, join_style="mitre", mitre_limit=20.0
+        )
+        if inner.is_empty or not isinstance(inner, shapely.Polygon):
+            return None
+        ring = shapely.geometry.polygon.orient(inner, 1.0).exterior.coords
+        return np.asarray(ring, dtype=np.float64)[:-1]
+
+    def wall_base_z(self, x: np.ndarray, y: np.ndarray, p: StreetParams) -> np.ndarray:
+        """Ground height at the building walls (the far edge of the strip)."""
+        walk_top = p.plane(x, y) - p.flow_offset_m() + p.curb_height_m
+        return (walk_top + p.sidewalk_slope * self.sidewalk_width_m
+                + self.strip_slope * self.strip_width_m)
+
     def evaluate(
-        self, x: np.ndarray, y: np.ndarray, p: StreetParams
+        self, x: np.ndarray, y: np.ndarray, p: StreetParams, *, buildings: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Height, material and label of the street and block around this block."""
+        """Height, material and label of the street and block around this block.
+
+        With ``buildings=False`` a building footprint is bare ground at its wall base
+        (material ``WALL``, label 6), so its walls can be traced separately.
+        """
         rho, k = self.rho(x, y)
         x0, y0, x1, y1 = self.cell
         crown = np.minimum(np.minimum(np.abs(x - x0), np.abs(x - x1)),
@@ -144,7 +178,7 @@ class Block:
         inner = depth >= self.sidewalk_width_m + self.strip_width_m
         z_in = back + self.strip_slope * self.strip_width_m
         if self.interior == "building":
-            z[inner] = z_in[inner] + self.building_height_m
+            z[inner] = z_in[inner] + (self.building_height_m if buildings else 0.0)
             mat[inner] = Material.WALL
             lab[inner] = BUILDING
         else:

@@ -9,7 +9,16 @@ road and sidewalk slopes are those of the street where it sits; inside its *apro
 (outline, landing, gutter and road lines grown by 0.5 m) the ramp's own analytic
 surfaces (:class:`~rampgis.synth.ramp_model.RampModel`) hold exactly, blended into
 the street over a 0.6 m band. Its truth is therefore exactly
-:func:`rampgis.synth.truth.ramp_truth` of its design.
+:func:`rampgis.synth.truth.ramp_truth` of its design. Two joints a built ramp has and
+the ramp model leaves out are grooved in as well (the same 12 mm x 8 mm section as the
+model's joints): the seam between the gutter pan and the ramp along its bottom edge, and
+the frame around the warning surface. The truth uses the designed surfaces, without
+any joint.
+
+Building walls are the vertical faces of the building footprints (:attr:`StreetScene.buildings`,
+analytic prisms): :meth:`StreetScene.evaluate` gives the roofs by default (a surface
+model) and the bare ground at the wall base with ``buildings=False`` (what a scanner
+that traces the walls as prisms needs).
 
 The scene for a rotation ``r`` is the scene for rotation 0 rotated by ``r`` about the
 bounds' centre: the same ramps (ids, designs moved rigidly), the same truth values.
@@ -35,7 +44,8 @@ import shapely
 from rampgis.errors import InputDataError
 from rampgis.synth.design import RampDesign, sample_design
 from rampgis.synth.materials import MATERIAL_REFLECTANCE, Material
-from rampgis.synth.ramp_model import RampModel
+from rampgis.synth.obstacles import Building
+from rampgis.synth.ramp_model import JOINT_DEPTH_M, JOINT_WIDTH_M, RampModel, Region
 from rampgis.synth.street import Block, Driveway, StreetParams, block_polygon
 from rampgis.synth.truth import ROAD_LINE_M
 
@@ -99,6 +109,8 @@ class StreetScene:
         Street-side edges of the curbs (curb-line polylines) inside the bounds.
     params : StreetParams
         The street cross-section, in the layout frame.
+    buildings : list[Building]
+        The building prisms (walls), in the scene frame.
     """
 
     seed: int
@@ -109,6 +121,7 @@ class StreetScene:
     trajectories: list[np.ndarray]
     curb_lines: list[np.ndarray]
     params: StreetParams
+    buildings: list[Building] = field(repr=False)
     _xs: np.ndarray = field(repr=False)
     _ys: np.ndarray = field(repr=False)
     _blocks: list[Block] = field(repr=False)
@@ -130,8 +143,14 @@ class StreetScene:
         dx, dy = xy[:, 0] - cx, xy[:, 1] - cy
         return np.column_stack([cx + cos * dx + sin * dy, cy - sin * dx + cos * dy])
 
-    def evaluate(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Height (m), material (uint8) and label (uint8) at scene xy (n, 2)."""
+    def evaluate(
+        self, xy: np.ndarray, *, buildings: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Height (m), material (uint8) and label (uint8) at scene xy (n, 2).
+
+        ``buildings=False`` gives the ground under the buildings (at their wall base)
+        instead of their roofs.
+        """
         xy = np.asarray(xy, dtype=np.float64)
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise InputDataError(f"xy must be an (n, 2) array, got shape {xy.shape}")
@@ -147,7 +166,7 @@ class StreetScene:
         for cid in np.flatnonzero(np.bincount(cell)):
             sel = np.flatnonzero(cell == cid)
             z[sel], mat[sel], lab[sel] = self._blocks[int(cid)].evaluate(
-                x[sel], y[sel], self.params)
+                x[sel], y[sel], self.params, buildings=buildings)
         for dw in self._driveways:
             ox, oy = dw.origin_xy
             r = dw.width_m / 2 + dw.wing_m + dw.depth_m
@@ -169,16 +188,25 @@ class StreetScene:
             m = cand[inside]
             if not m.size:
                 continue
-            zr, mr, lr = model.evaluate(s[inside], t[inside])
+            s_in, t_in = s[inside], t[inside]
+            zr, mr, lr = model.evaluate(s_in, t_in)
+            extra = _extra_joints(model, s_in, t_in, mr)
+            zr[extra] -= JOINT_DEPTH_M
+            mr[extra] = Material.JOINT
             w = np.clip(1.0 - gap[inside] / BLEND_BAND_M, 0.0, 1.0)
             z[m] = w * zr + (1.0 - w) * z[m]
             core = w >= 0.5
             mat[m[core]], lab[m[core]] = mr[core], lr[core]
         return z, mat, lab
 
-    def height_m(self, xy: np.ndarray) -> np.ndarray:
-        """Ground height (metres) at scene xy (n, 2), dome relief and joints included."""
-        return self.evaluate(xy)[0]
+    def height_m(self, xy: np.ndarray, *, buildings: bool = True) -> np.ndarray:
+        """Height (metres) at scene xy (n, 2), dome relief and joints included; roofs
+        over buildings unless ``buildings=False``."""
+        return self.evaluate(xy, buildings=buildings)[0]
+
+    def ground(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` without the buildings (the walls are :attr:`buildings`)."""
+        return self.evaluate(xy, buildings=False)
 
     def surface_info(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(material, label)`` at scene xy: :class:`Material` codes and 120-125 / 2 / 6.
@@ -188,6 +216,43 @@ class StreetScene:
         """
         _, mat, lab = self.evaluate(xy)
         return mat, lab
+
+
+def _extra_joints(model: RampModel, s: np.ndarray, t: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """Joints of a built ramp that the ramp model leaves out, at local ``(s, t)``.
+
+    The seam between the gutter pan and the ramp (the first ``JOINT_WIDTH_M`` of the
+    ramp above the bottom edge) and the frame around the warning surface (a band of
+    ``JOINT_WIDTH_M`` on the concrete around it); only on concrete and warning surface,
+    away from the model's own joints.
+    """
+    d, w = model.design, JOINT_WIDTH_M
+    hw = d.width_m / 2
+    ok = np.isin(mat, (Material.CONCRETE, Material.DWS))
+    seam = (t >= 0.0) & (t < w) & (np.abs(s) <= hw)
+    if not d.has_dws:
+        return ok & seam
+    depth = min(d.dws_depth_m, model.run_length_m)
+    hd = d.dws_width_m / 2
+    side = (np.abs(s) > hd) & (np.abs(s) <= hd + w) & (t >= 0.0) & (t <= depth + w)
+    top = (t > depth) & (t <= depth + w) & (np.abs(s) <= hd + w)
+    frame = (side | top) & (model.regions(s, t) == Region.CENTER)
+    return ok & (seam | frame)
+
+
+def _building(block: Block, p: StreetParams, rot: np.ndarray, centre: np.ndarray):
+    """The :class:`Building` prism of *block* in the scene frame, or ``None``."""
+    poly = block.building_polygon()
+    if poly is None:
+        return None
+    scene_poly = (poly - centre) @ rot.T + centre
+    # the wall base is a plane: fit it through three scene points
+    probe = scene_poly[:3] if len(scene_poly) >= 3 else np.array([[0, 0], [1, 0], [0, 1.0]])
+    lay = (probe - centre) @ rot + centre
+    z = block.wall_base_z(lay[:, 0], lay[:, 1], p)
+    coef = np.linalg.solve(np.column_stack([np.ones(3), probe]), z)
+    return Building(polygon=scene_poly, base=tuple(float(c) for c in coef),
+                    height_m=block.building_height_m)
 
 
 def _tile_layout(n_tiles: int) -> tuple[int, int]:
@@ -436,10 +501,12 @@ def build_street_scene(
     trajectories = _clip_lines([scene_line(ln) for ln in lines], bounds)
     curbs = _clip_lines([scene_line(np.vstack([b.polygon, b.polygon[:1]])) for b in blocks],
                         bounds)
-    log.debug("scene %d: %d blocks, %d ramps, %d driveways", seed, len(blocks), len(ramps),
-              len(driveways))
+    buildings = [b for b in (_building(bl, p, rot, centre) for bl in blocks) if b is not None]
+    log.debug("scene %d: %d blocks, %d ramps, %d driveways, %d buildings", seed, len(blocks),
+              len(ramps), len(driveways), len(buildings))
     return StreetScene(
         seed=int(seed), rotation_deg=float(rotation_deg), bounds_m=bounds, tiles=tiles,
-        ramps=ramps, trajectories=trajectories, curb_lines=curbs, params=p, _xs=xs, _ys=ys,
+        ramps=ramps, trajectories=trajectories, curb_lines=curbs, params=p,
+        buildings=buildings, _xs=xs, _ys=ys,
         _blocks=blocks, _driveways=driveways, _models=models,
     )

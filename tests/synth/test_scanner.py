@@ -8,7 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rampgis.errors import InputDataError
+from rampgis.synth.materials import MATERIAL_REFLECTANCE, Material
 from rampgis.synth.obstacles import (
+    Building,
     Car,
     ObstacleKind,
     Pedestrian,
@@ -24,7 +26,11 @@ from rampgis.synth.scanner import ScannerConfig, ScanResult, scan
 
 CURB_M = 0.1524
 ASPHALT, CONCRETE = 1, 2
-REFLECTANCE = {ASPHALT: 0.10, CONCRETE: 0.35}
+REFLECTANCE = {
+    ASPHALT: 0.10,
+    CONCRETE: 0.35,
+    **{int(m): MATERIAL_REFLECTANCE[m] for m in (Material.JOINT, Material.CURB_FACE)},
+}
 
 
 class ToyStreet:
@@ -309,3 +315,96 @@ def test_pedestrian_blocks_a_horizontal_ray():
         np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]), rng=np.random.default_rng(0)
     )
     assert np.isclose(t[0], 4.0 - ped.body_radius_m)
+
+
+# --------------------------------------------------------------------------- realism
+
+
+class WalledStreet(ToyStreet):
+    """ToyStreet with a 5 m building behind the +y sidewalk (x 10-20 m, y >= 9.5 m)."""
+
+    def __init__(self):
+        super().__init__(30.0)
+        poly = np.array([[10.0, 9.5], [20.0, 9.5], [20.0, 14.0], [10.0, 14.0]])
+        self.buildings = [Building(poly, (CURB_M, 0.0, 0.0), 5.0)]
+
+
+class JointedStreet(ToyStreet):
+    """ToyStreet whose -y sidewalk has 12 mm x 8 mm joints across it every 1.5 m."""
+
+    def joint(self, xy):
+        ph = np.mod(xy[:, 0], 1.5)
+        return (xy[:, 1] < -6.0) & ((ph < 0.006) | (ph > 1.5 - 0.006))
+
+    def height_m(self, xy):
+        return super().height_m(xy) - 0.008 * self.joint(np.asarray(xy, dtype=float))
+
+    def surface_info(self, xy):
+        mat, lab = super().surface_info(xy)
+        return np.where(self.joint(np.asarray(xy, dtype=float)), JOINT, mat).astype(np.uint8), lab
+
+
+JOINT = int(Material.JOINT)
+
+
+def test_building_walls_are_traced_and_the_ground_at_their_base_kept():
+    street = WalledStreet()
+    res = _scan(street, (8.0, 6.5, 22.0, 16.0))
+    wall = res.obstacle_kind == ObstacleKind.BUILDING
+    assert wall.sum() > 2000
+    assert set(np.unique(res.classification[wall])) == {6}
+    assert set(np.unique(res.material[wall])) == {int(Material.WALL)}
+    x, y, z = res.xyz_m[wall].T
+    on_face = (np.abs(y - 9.5) < 0.02) | (np.abs(x - 10.0) < 0.02) | (np.abs(x - 20.0) < 0.02)
+    assert on_face.all() and (np.abs(y - 9.5) < 0.02).mean() > 0.5
+    assert z.max() > 4.0  # rays above the horizon reach the upper wall
+    assert z.min() < CURB_M + 0.3
+    # nothing behind the wall, and the ground right at its base is as dense as nearby
+    ground = res.obstacle_kind == 0
+    behind = (np.abs(res.xyz_m[:, 1] - 11.75) < 2.2) & (np.abs(res.xyz_m[:, 0] - 15.0) < 4.95)
+    assert not (ground & behind).any()
+    base = _count(res, 12.0, 18.0, 9.3, 9.5)
+    before = _count(res, 12.0, 18.0, 8.9, 9.1)
+    assert base > 0.7 * before > 0
+
+
+def test_walls_and_obstacles_use_their_incidence_angle():
+    # a car side facing the scanner returns more than its roof, seen at a grazing angle
+    car = Car(center_xy=(15.0, -4.8), heading_rad=0.0, ground_z=0.04, height_m=1.5)
+    res = _scan(ToyStreet(), (12.0, -6.0, 18.0, -3.5), obstacles=[car])
+    on = res.obstacle_kind == ObstacleKind.CAR
+    x, y, z = res.xyz_m[on].T
+    side = np.abs(y - (-4.8 + 0.5 * car.width_m)) < 0.01
+    roof = z > 0.04 + car.height_m - 0.01
+    assert side.sum() > 100 and roof.sum() > 100
+    assert np.median(res.intensity[on][side]) > np.median(res.intensity[on][roof]) + 500
+
+
+def test_curb_face_returns_are_faces_and_bright(strip):
+    x, y, z = strip.xyz_m.T
+    face = (np.abs(y + 6.0) < 0.01) & (z > 0.02) & (z < CURB_M - 0.02)
+    assert np.mean(strip.material[face] == Material.CURB_FACE) > 0.95
+    top = (y < -6.05) & (y > -6.3)
+    assert np.median(strip.intensity[face]) > np.median(strip.intensity[top])
+
+
+@pytest.mark.parametrize("footprint", [True, False])
+def test_joints_show_through_the_beam_footprint(footprint):
+    street = JointedStreet()
+    res = scan(
+        street,
+        ScannerConfig(footprint=footprint),
+        rng=np.random.default_rng(4),
+        bounds_m=(6.0, -10.0, 24.0, -6.3),
+        reflectance=REFLECTANCE,
+    )
+    ph = np.mod(res.xyz_m[:, 0] + 0.75, 1.5) - 0.75  # signed distance to the nearest joint
+    inten = res.intensity.astype(float)
+    slab = np.median(inten[np.abs(ph) > 0.15])
+    in_joint = np.median(inten[np.abs(ph) < 0.004])
+    beside = np.median(inten[(np.abs(ph) > 0.008) & (np.abs(ph) < 0.02)])
+    assert in_joint > 1.05 * slab  # the groove wall faces the scanner, tooled concrete
+    if footprint:
+        assert beside > 1.01 * slab  # footprints that touch the joint see it
+    else:
+        assert abs(beside - slab) <= 257

@@ -125,3 +125,43 @@ def test_curb_is_a_six_inch_step(scene):
         sc_z = scene.height_m(m.to_xy(np.array([s, s]), np.array([0.02, -0.02])))
         assert sc_z[0] - sc_z[1] == pytest.approx(zt - zb, abs=1e-9)
         assert zt - zb == pytest.approx(d.curb_height_m, abs=0.005)
+
+
+def test_building_prisms_stand_where_the_roofs_are(scene):
+    assert scene.buildings  # seed 3 has a building block in the scene
+    rng = np.random.default_rng(4)
+    for b in scene.buildings:
+        poly = shapely.Polygon(b.polygon)
+        inner = poly.buffer(-0.05)
+        pts = rng.uniform(b.polygon.min(axis=0), b.polygon.max(axis=0), (3000, 2))
+        pts = pts[shapely.contains_xy(inner, pts[:, 0], pts[:, 1])]
+        np.testing.assert_allclose(scene.height_m(pts, buildings=False), b.base_z(pts), atol=1e-9)
+        np.testing.assert_allclose(scene.height_m(pts), b.base_z(pts) + b.height_m, atol=1e-9)
+        assert (scene.surface_info(pts)[1] == 6).all()
+        # just outside the walls: the strip, continuous with the wall base
+        ring = np.asarray(poly.exterior.coords)[:-1]
+        mid = 0.5 * (ring + np.roll(ring, -1, axis=0))
+        out = mid + 0.01 * (mid - ring.mean(axis=0)) / np.hypot(*(mid - ring.mean(axis=0)).T)[
+            :, None]
+        _, lab = scene.surface_info(out)
+        assert (lab != 6).all()
+        gap = np.abs(scene.height_m(out, buildings=False) - b.base_z(out))
+        assert gap.max() < 0.01
+
+
+def test_ramp_seam_and_warning_surface_frame_are_grooved(scene):
+    from rampgis.synth.ramp_model import JOINT_DEPTH_M
+
+    d = next(d for d in scene.ramps if d.has_dws)
+    m = RampModel.from_design(d)
+    depth = min(d.dws_depth_m, m.run_length_m)
+    s = np.zeros(3)
+    t = np.array([0.004, 0.3, depth + 0.006])
+    xy = m.to_xy(s, t)
+    mat, lab = scene.surface_info(xy)
+    assert mat[0] == Material.JOINT and mat[2] == Material.JOINT  # seam, frame top
+    assert mat[1] == Material.DWS
+    z = scene.height_m(xy)
+    z_model = m.height_local(s, t)
+    assert z[0] == pytest.approx(z_model[0] - JOINT_DEPTH_M, abs=1e-9)
+    assert lab[0] == 121 and lab[2] == 120  # labels keep their component
