@@ -22,10 +22,16 @@ from rampgis.measure.result import Measurements
 __all__ = ["center_reference_lines", "measure_center"]
 
 
-def center_reference_lines(frame: RampFrame, params: MeasureParams) -> dict[str, RefLine]:
-    """Reference lines ``"A1"``.. and ``"B1"``.. of the center ramp (before refinement)."""
+def center_reference_lines(
+    frame: RampFrame, params: MeasureParams, sides: tuple[tuple, tuple] | None = None
+) -> dict[str, RefLine]:
+    """Reference lines ``"A1"``.. and ``"B1"``.. of the center ramp (before refinement).
+
+    *sides*: the left and right edges as plan lines ``(point, direction)`` on which the
+    B lines (and so the widths C) end; default the corners' edges P4-P1 and P3-P2.
+    """
     bottom, top = frame.edge(4, 3), frame.edge(1, 2)
-    left, right = frame.edge(4, 1), frame.edge(3, 2)
+    left, right = sides if sides is not None else (frame.edge(4, 1), frame.edge(3, 2))
     out = {}
     for i, f in enumerate(params.fractions, start=1):
         a0, a1 = frame.edge_point(4, 3, f), frame.edge_point(1, 2, f)
@@ -34,16 +40,19 @@ def center_reference_lines(frame: RampFrame, params: MeasureParams) -> dict[str,
             am, bm = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
             a0, a1 = intersect(am, frame.v_hat, *bottom), intersect(am, frame.v_hat, *top)
             b0, b1 = intersect(bm, frame.u_hat, *left), intersect(bm, frame.u_hat, *right)
+        elif sides is not None:
+            b0, b1 = intersect(b0, b1 - b0, *left), intersect(b0, b1 - b0, *right)
         out[f"A{i}"] = RefLine(a0, a1, start_bound=bottom, end_bound=top)
         out[f"B{i}"] = RefLine(b0, b1, start_bound=left, end_bound=right)
     return out
 
 
 def measure_center(
-    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements
+    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements,
+    sides: tuple[tuple, tuple] | None = None,
 ) -> None:
-    """Measure A, B and C into *out*."""
-    for name, ref in center_reference_lines(frame, params).items():
+    """Measure A, B and C into *out* (*sides*: see :func:`center_reference_lines`)."""
+    for name, ref in center_reference_lines(frame, params, sides).items():
         if name[0] == "A":
             out.measure(index, ref, params, slope=name)
         else:

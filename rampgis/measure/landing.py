@@ -66,16 +66,16 @@ def find_landing(index: PointIndex, frame: RampFrame, params: MeasureParams) -> 
 
 
 def parallel_lines(
-    frame: RampFrame, ext: Extension, fractions, sides: tuple[tuple[int, int], tuple[int, int]]
+    frame: RampFrame, ext: Extension, fractions, sides: tuple[tuple, tuple]
 ) -> list[RefLine]:
     """Lines parallel to the edge of *ext* at *fractions* of its mean extent (from the
     mean start of the surface to its mean depth).
 
     Each runs between the two side edges of the center ramp, given as corner pairs
-    (e.g. ``((4, 1), (3, 2))``), extended as far as needed.
+    (e.g. ``((4, 1), (3, 2))``) or as plan lines ``(point, direction)``, extended as
+    far as needed.
     """
-    (a0, a1), (b0, b1) = sides
-    left, right = frame.edge(a0, a1), frame.edge(b0, b1)
+    left, right = (frame.edge(*s) if np.ndim(s[0]) == 0 else s for s in sides)
     edge_dir = ext.near[1, :2] - ext.near[0, :2]
     d0 = ext.mean_start_m
     out = []
@@ -88,25 +88,34 @@ def parallel_lines(
 
 
 def landing_reference_lines(
-    frame: RampFrame, landing: Extension, params: MeasureParams
+    frame: RampFrame, landing: Extension, params: MeasureParams,
+    sides: tuple[tuple, tuple] | None = None,
 ) -> dict[str, RefLine]:
-    """Reference lines ``"I1"``.. (parallel to the top edge) and ``"J1"``.. (across it)."""
+    """Reference lines ``"I1"``.. (parallel to the top edge) and ``"J1"``.. (across it).
+
+    The I lines (and the widths K) end on *sides*, the left and right edges of the
+    center ramp as plan lines ``(point, direction)`` extended (default the corners'
+    edges P4-P1 and P3-P2).
+    """
     out = {}
     top = frame.edge(1, 2)
     for i, br in enumerate(landing.breaks):
         bound = top if br.start_m == 0.0 else None
         out[f"J{i + 1}"] = RefLine(landing.start_point(i), landing.far_point(i),
                                    start_bound=bound)
-    for i, ref in enumerate(parallel_lines(frame, landing, params.fractions,
-                                           ((4, 1), (3, 2))), start=1):
+    bounds = sides if sides is not None else ((4, 1), (3, 2))
+    for i, ref in enumerate(parallel_lines(frame, landing, params.fractions, bounds),
+                            start=1):
         out[f"I{i}"] = ref
     return out
 
 
 def measure_landing(
-    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements
+    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements,
+    sides: tuple[tuple, tuple] | None = None,
 ) -> Extension | None:
-    """Find the landing and measure I, J, K and L into *out*."""
+    """Find the landing and measure I, J, K and L into *out* (*sides*: see
+    :func:`landing_reference_lines`)."""
     landing = find_landing(index, frame, params)
     if landing is None:
         out.missing(landing_names(params),
@@ -115,7 +124,7 @@ def measure_landing(
         return None
     out.regions["landing"] = landing.quad
     try:
-        refs = landing_reference_lines(frame, landing, params)
+        refs = landing_reference_lines(frame, landing, params, sides)
     except NotMeasurable as exc:
         out.missing(landing_names(params), str(exc))
         return landing

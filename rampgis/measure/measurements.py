@@ -30,6 +30,7 @@ import numpy as np
 from rampgis.errors import InputDataError
 from rampgis.measure.center import measure_center
 from rampgis.measure.dws import measure_dws
+from rampgis.measure.edges import side_edges
 from rampgis.measure.flares import measure_flares
 from rampgis.measure.frame import RampFrame
 from rampgis.measure.gutter import measure_gutter
@@ -54,12 +55,22 @@ def _check_labels(labels, n: int) -> np.ndarray | None:
     return lab.astype(np.int64, copy=False)
 
 
+def _sides(index, frame, params, labels, out: Measurements) -> tuple[tuple, tuple]:
+    """Side edges for the widths; a note for each kept from the corners."""
+    edges = side_edges(index, frame, params, labels)
+    for name, e in edges.items():
+        if not e.refined:
+            out.notes[f"{name} edge"] = f"widths end on the corners' edge: {e.reason}"
+    return edges["left"].line, edges["right"].line
+
+
 def measure_ramp(
     xyz_m: np.ndarray,
     corners_m: np.ndarray,
     *,
     labels: np.ndarray | None = None,
     params: MeasureParams = MeasureParams(),
+    refine_edges: bool = False,
 ) -> Measurements:
     """Measure a ramp the way form CEM-5773ADE asks.
 
@@ -74,6 +85,11 @@ def measure_ramp(
         Component codes: restrict the flare lines to 122 / 123 points and give the
         warning surface (121). Without labels M and N are not measured.
     params : MeasureParams
+    refine_edges : bool
+        ``True``: the widths C and K end on the side edges found again on the points
+        (:mod:`rampgis.measure.edges`) where they move the corners' edge significantly;
+        ``False`` (default, until the refinement stops degrading good corners, see
+        that module): on the corners' edges P4-P1 and P3-P2.
 
     Returns
     -------
@@ -94,10 +110,11 @@ def measure_ramp(
     except NotMeasurable as exc:
         out.missing(SUBFEATURES, str(exc))
         return out
-    measure_center(index, frame, params, out)
+    sides = _sides(index, frame, params, lab, out) if refine_edges else None
+    measure_center(index, frame, params, out, sides)
     measure_flares(index, frame, params, out, lab)
     measure_gutter(index, frame, params, out)
-    measure_landing(index, frame, params, out)
+    measure_landing(index, frame, params, out, sides)
     measure_dws(index.xyz, frame, params, out, lab)
     unexplained = [k for k in out.unmeasured() if k not in out.notes]
     if unexplained:  # every module gives a reason; this guards the invariant
