@@ -88,7 +88,9 @@ def run(seeds, params, corners_from: str, rules, density: float = 1500.0):
                 _GEOMETRY_CACHE[key] = geometry_corners(ramp)
             corners, qc_pass, reasons = _GEOMETRY_CACHE[key]
         t1 = time.perf_counter()
-        m = measure_ramp(ramp.xyz_m, corners, labels=ramp.labels, params=params)
+        # end to end measures as process_ramp does (side edges re-found on the points)
+        m = measure_ramp(ramp.xyz_m, corners, labels=ramp.labels, params=params,
+                         refine_edges=corners_from != "true")
         t2 = time.perf_counter()
         t_geom += t1 - t0
         t_meas += t2 - t1
