@@ -72,6 +72,11 @@ class GeometryParams:
         0.5 in target at every density: that error is not a density effect.
     max_edge_parallel_deg : float
         Largest angle between the top (P1-P2) and bottom (P4-P3) edges.
+    max_side_parallel_deg : float
+        Largest angle between the side edges (P4-P1, P3-P2); not a check of the paper.
+        The center ramp's width is constant by design; on synthetic ramps the fitted
+        sides stay within a few degrees, while a side that ran into a flare on a real
+        crop (ALA61_run9) diverged by about 14 degrees and gave widths of 67-82 in.
     max_corner_angle_dev_deg : float
         Largest deviation of a corner angle (P1..P4) from 90 degrees that passes even
         without batch statistics (the paper's 3-sigma test needs a batch).
@@ -125,6 +130,7 @@ class GeometryParams:
     min_points_per_component: int = 30
     min_density_pts_m2: float = 500.0
     max_edge_parallel_deg: float = 10.0
+    max_side_parallel_deg: float = 8.0
     max_corner_angle_dev_deg: float = 45.0
     corner_angle_sigma: float = 3.0
     max_coreset_points: int = 1000

@@ -35,6 +35,7 @@ __all__ = [
     "surface_density",
     "corner_angles",
     "edge_parallelism",
+    "side_parallelism",
     "judge",
 ]
 
@@ -55,6 +56,8 @@ class QCResult:
         Interior angles at P1..P4 (NaN where a corner is missing).
     edge_parallelism_deg : float
         Angle between the top and bottom edges (NaN when unknown).
+    side_parallelism_deg : float
+        Angle between the side edges P4-P1 and P3-P2 (NaN when unknown).
     """
 
     passed: bool
@@ -62,6 +65,7 @@ class QCResult:
     density_pts_m2: float = float("nan")
     corner_angles_deg: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
     edge_parallelism_deg: float = float("nan")
+    side_parallelism_deg: float = float("nan")
 
 
 def _plane_basis(normal: np.ndarray) -> np.ndarray:
@@ -104,15 +108,33 @@ def corner_angles(quad_xy: np.ndarray) -> np.ndarray:
         return np.round(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), 10)
 
 
+def _line_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (degrees, 0-90) between the lines along vectors *a* and *b*."""
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if not (np.isfinite(na) and np.isfinite(nb)) or na == 0 or nb == 0:
+        return float("nan")
+    cos = abs(float(a @ b)) / (na * nb)
+    return float(np.degrees(np.arccos(min(cos, 1.0))))
+
+
 def edge_parallelism(quad_xy: np.ndarray) -> float:
     """Angle (degrees, 0-90) between the top edge P1-P2 and the bottom edge P4-P3."""
     q = np.asarray(quad_xy, dtype=np.float64)[:4, :2]
-    top, bottom = q[1] - q[0], q[2] - q[3]
-    nt, nb = np.linalg.norm(top), np.linalg.norm(bottom)
-    if not (np.isfinite(nt) and np.isfinite(nb)) or nt == 0 or nb == 0:
-        return float("nan")
-    cos = abs(float(top @ bottom)) / (nt * nb)
-    return float(np.degrees(np.arccos(min(cos, 1.0))))
+    return _line_angle_deg(q[1] - q[0], q[2] - q[3])
+
+
+def side_parallelism(quad_xy: np.ndarray) -> float:
+    """Angle (degrees, 0-90) between the side edges P4-P1 and P3-P2.
+
+    The center ramp of cases A, D and E has a constant width, so its sides are
+    parallel by design; sides that diverge mean a separator ran into a flare, and every
+    width measured between them would be wrong.
+
+    >>> round(side_parallelism(np.array([[0, 1.0], [1, 1.0], [1, 0.0], [0, 0.0]])), 2)
+    0.0
+    """
+    q = np.asarray(quad_xy, dtype=np.float64)[:4, :2]
+    return _line_angle_deg(q[0] - q[3], q[1] - q[2])
 
 
 @dataclass(frozen=True)
@@ -199,5 +221,10 @@ def judge(
     if np.isfinite(par) and par > params.max_edge_parallel_deg:
         out.append(f"top and bottom edges differ by {par:.1f} deg "
                    f"(> {params.max_edge_parallel_deg:g} deg)")
+    side = side_parallelism(corners_m[:4])
+    if np.isfinite(side) and side > params.max_side_parallel_deg:
+        out.append(f"side edges P4-P1 and P3-P2 differ by {side:.1f} deg "
+                   f"(> {params.max_side_parallel_deg:g} deg)")
     return QCResult(passed=not out, reasons=out, density_pts_m2=float(density_pts_m2),
-                    corner_angles_deg=angles, edge_parallelism_deg=par)
+                    corner_angles_deg=angles, edge_parallelism_deg=par,
+                    side_parallelism_deg=side)

@@ -175,3 +175,18 @@ def test_corner_angle_stats_roundtrip_and_outliers():
     assert CornerAngleStats.from_dict(s.to_dict()) == s
     assert s.outlier_reasons(np.array([90.0, 90.0, 95.0, 90.0]))[0].startswith("corner angle at P3")
     assert s.outlier_reasons(np.array([92.0, 90.0, 88.0, np.nan])) == []
+
+
+def test_side_parallelism_flags_diverging_sides():
+    from rampgis.geometry.qc import judge as qc_judge
+    from rampgis.geometry.qc import side_parallelism
+
+    square = np.array([[0, 1.5, 0], [1.3, 1.5, 0], [1.3, 0, 0], [0, 0, 0],
+                       [-1, 0, 0], [2.3, 0, 0]], dtype=float)
+    assert side_parallelism(square[:4, :2]) == 0.0
+    assert qc_judge(square, 1000.0).passed
+    splayed = square.copy()
+    splayed[0, 0] -= 0.35  # P1 pushed into the left flare: ~13 deg
+    assert 12.0 < side_parallelism(splayed[:4, :2]) < 14.0
+    qc = qc_judge(splayed, 1000.0)
+    assert not qc.passed and any("side edges" in r for r in qc.reasons)
