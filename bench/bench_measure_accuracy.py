@@ -36,7 +36,7 @@ VARIANTS = {
     "300 nearest": MeasureParams(n_nearest=300),
     "svd line": MeasureParams(line_fit="svd"),
     "strip neighbourhood": MeasureParams(neighbourhood="strip"),
-    "corner-to-corner": MeasureParams(along_frame=False),
+    "along the frame": MeasureParams(along_frame=True),
     "paper break": MeasureParams(break_method="paper"),
 }
 

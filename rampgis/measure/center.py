@@ -6,7 +6,7 @@ A lines run from the bottom edge P4-P3 to the top edge P1-P2 (slope along v); B 
 from the left edge P4-P1 to the right edge P3-P2 (slope along u). A width C is the
 length of its B line between the two side edges.
 
-With ``params.along_frame`` (default) each line passes through the midpoint of its two
+With ``params.along_frame`` each line passes through the midpoint of its two
 fraction points but runs exactly along v (A) or u (B) of the ramp frame, between the
 edges: for a rectangular ramp the same line, and for imperfect corners one that
 cannot pick up the running slope in a cross slope.

@@ -1,8 +1,8 @@
 """Flare slopes D1 (left, P4 -> P5) and E1 (right, P3 -> P6) along the curb.
 
 The reference line is the flare's bottom edge on the curb line: from P4 (P3) along the
-curb, as far as P5 (P6) reaches along it (``params.along_frame``, default), or straight
-to P5 (P6) (the paper). A flare's outer corner is the least certain corner, and a line
+curb, as far as P5 (P6) reaches along it (``params.along_frame``), or straight to P5
+(P6) (the paper, default). A flare's outer corner is the least certain corner, and a line
 pointing up the flare would add the running slope to the flare slope. Only the points
 on the flare's side of the line are used (the other side is gutter, a different surface), and, when
 labels are given, only the flare's own points (122 left, 123 right) if enough carry them.

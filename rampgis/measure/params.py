@@ -47,11 +47,14 @@ class MeasureParams:
     fractions : tuple of float
         Positions of the reference lines along each edge (A, B, G, H, I, J lines).
     along_frame : bool
-        ``True`` (default): A lines run along v, B lines along u and the flare lines
-        along the curb (u) from P4 / P3, each through the points at the reference
-        fractions, as the form words them; a corner placed off the curb line or a
-        skewed edge then cannot tilt a line into the steeper direction. ``False``: the
-        paper's lines from corner-derived point to point (P4 -> P5 for D).
+        ``False`` (default): the paper's lines from corner-derived point to point
+        (P4 -> P5 for D). ``True``: A lines run along v, B lines along u and the flare
+        lines along the frame's u from P4 / P3, each through the points at the
+        reference fractions, so a corner placed off the curb line cannot tilt a line
+        into the steeper direction. With the plane-boundary corners of
+        :mod:`rampgis.geometry` the point-to-point lines measure better end to end
+        (40 synthetic ramps: D/E MAE 0.020 vs 0.092 pct, A 0.019 vs 0.022, B 0.094 vs
+        0.088); with true corners both are equal.
     gutter_fractions : tuple of float
         Positions of the two gutter lines parallel to the curb (F1, F2), as fractions of
         the gutter depth from the curb line.
@@ -125,7 +128,7 @@ class MeasureParams:
 
     fractions: tuple[float, ...] = (0.1, 0.5, 0.9)
     gutter_fractions: tuple[float, ...] = (1.0 / 3.0, 2.0 / 3.0)
-    along_frame: bool = True
+    along_frame: bool = False
     n_nearest: int = 600
     neighbourhood: str = "nearest"
     strip_min_half_width_m: float = inches_to_m(1.0)
