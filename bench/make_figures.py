@@ -17,9 +17,9 @@ from rampgis.measure.process import process_ramp
 from rampgis.segment.labels import LabeledRamp
 
 DEFAULT_CROPS = (
-    "wdlndADA070324_r2_Left_GND_sp_1_12",
-    "ChicoADA144_r8_Right_GND_0",
+    "ChicoADA145_r1_Right_GND_0",
     "SF1_19_run3_1_Left_gnd_3_2",
+    "woodlandADA_r11_Right_GND_3",
 )
 
 
