@@ -95,6 +95,21 @@ class Segment:
         return self.a + self.slope * d_m
 
 
+def _solve(xtx: np.ndarray, xtz: np.ndarray) -> np.ndarray:
+    """Batched normal equations ``xtx @ c = xtz`` that never fail on rank loss.
+
+    A knot beyond the data (an all-zero column) or a corridor one point wide makes
+    some systems singular; they get the minimum-norm solution instead of an error.
+    """
+    eye = np.eye(xtx.shape[-1])
+    scale = np.trace(xtx, axis1=-2, axis2=-1)[..., None, None] / xtx.shape[-1]
+    reg = xtx + (1e-12 + 1e-12 * scale) * eye
+    try:
+        return np.linalg.solve(reg, xtz[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return (np.linalg.pinv(reg) @ xtz[..., None])[..., 0]
+
+
 def hinge_fit(
     d: np.ndarray, z: np.ndarray, knots: np.ndarray, lat: np.ndarray | None = None
 ) -> tuple[int, np.ndarray, float]:
@@ -126,7 +141,7 @@ def hinge_fit(
     xtz = np.empty((nk, q + 1))
     xtz[:, :q] = b.T @ z
     xtz[:, q] = h @ z
-    coef = np.linalg.solve(xtx + 1e-12 * np.eye(q + 1), xtz[..., None])[..., 0]
+    coef = _solve(xtx, xtz)
     # residual sum of squares without forming predictions: z'z - 2 c'X'z + c'X'X c
     sse = z @ z - 2 * np.einsum("ki,ki->k", coef, xtz) + np.einsum(
         "ki,kij,kj->k", coef, xtx, coef)
@@ -152,7 +167,7 @@ def _fit_from(m: np.ndarray, ridge: float) -> tuple[np.ndarray, np.ndarray]:
     xtx = np.stack([np.stack([n, sd, sl], -1), np.stack([sd, sdd, sdl], -1),
                     np.stack([sl, sdl, sll + ridge * np.maximum(n, 1.0)], -1)], -2)
     xtz = np.stack([sz, sdz, slz], -1)
-    coef = np.linalg.solve(xtx + 1e-12 * np.eye(3), xtz[..., None])[..., 0]
+    coef = _solve(xtx, xtz)
     sse = szz - np.einsum("...i,...i->...", coef, xtz)
     return coef, np.maximum(sse, 0.0)
 
