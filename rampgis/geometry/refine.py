@@ -127,6 +127,19 @@ def reassign_to_planes(xyz: np.ndarray, planes: dict[int, Plane], t: float) -> n
     return comp
 
 
+def _wrong_side(
+    pts: np.ndarray, origin: np.ndarray, normal: np.ndarray, ref: np.ndarray, tol: float
+) -> np.ndarray:
+    """Points more than *tol* across the plane (*origin*, *normal*) from the point *ref*.
+
+    All ``False`` when *ref* lies on the plane (no side to keep).
+    """
+    side = float((ref - origin) @ normal)
+    if side == 0.0:
+        return np.zeros(len(pts), dtype=bool)
+    return ((pts - origin) @ normal) * np.sign(side) < -tol
+
+
 def cross_filter(
     xyz: np.ndarray,
     comp: np.ndarray,
@@ -146,12 +159,8 @@ def cross_filter(
         for j in planes:
             if i == j or not len(members):
                 continue
-            n, c = planes[j].normal, centroids[j]
-            ref = float((centroids[i] - c) @ n)
-            if ref == 0.0:
-                continue
-            s = ((xyz[members] - c) @ n) * np.sign(ref)
-            out[members[s < -tol]] = -1
+            bad = _wrong_side(xyz[members], centroids[j], planes[j].normal, centroids[i], tol)
+            out[members[bad]] = -1
     return out
 
 
@@ -179,11 +188,7 @@ def quadrant_filter(
     n2 = np.cross(d3, n1)
     n2 /= np.linalg.norm(n2)
     for n in (n1, n2):
-        ref = float((center_centroid - e0) @ n)
-        if ref == 0.0:
-            continue
-        s = ((xyz[lab] - e0) @ n) * np.sign(ref)
-        out[lab[s < -tol]] = -1
+        out[lab[_wrong_side(xyz[lab], e0, n, center_centroid, tol)]] = -1
     return out
 
 
