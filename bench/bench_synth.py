@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from rampgis.synth.generate import generate_scene
-from rampgis.synth.obstacles import place_obstacles
+from rampgis.synth.placement import place_obstacles
 from rampgis.synth.scanner import ScannerConfig, scan
 from rampgis.synth.surfaces import build_street_scene
 from rampgis.synth.truth import ramp_truth

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 
-from rampgis.synth.obstacles import place_obstacles  # noqa: E402
+from rampgis.synth.placement import place_obstacles  # noqa: E402
 from rampgis.synth.scanner import ScannerConfig, scan  # noqa: E402
 from rampgis.synth.surfaces import build_street_scene  # noqa: E402
 from rampgis.synth.truth import ramp_truth  # noqa: E402

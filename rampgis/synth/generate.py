@@ -40,7 +40,8 @@ import pyproj
 from rampgis import __version__
 from rampgis.errors import CRSError, InputDataError, OutputError
 from rampgis.io import PointTile, crs_units, parse_crs, write_tile
-from rampgis.synth.obstacles import OBSTACLE_CLASS, ObstacleKind, place_obstacles
+from rampgis.synth.obstacles import OBSTACLE_CLASS, ObstacleKind
+from rampgis.synth.placement import place_obstacles
 from rampgis.synth.scanner import ScannerConfig, ScanResult, scan
 
 __all__ = [

@@ -6,7 +6,8 @@ the surface normal at the hit, so the scanner can find the first hit along milli
 rays without meshes and compute the true incidence angle of each return.
 :func:`place_obstacles` puts street furniture in a street scene from a seed: cars on the
 road side of the curb lines (parking lane), poles and trees on the sidewalk side,
-pedestrians on the sidewalk, never on a ramp outline. :class:`Building` is the prism of
+pedestrians on the sidewalk, never on a ramp outline (it lives in
+:mod:`rampgis.synth.placement`). :class:`Building` is the prism of
 a building footprint; the street scene provides those itself.
 
 Examples
@@ -23,15 +24,21 @@ from __future__ import annotations
 import abc
 import enum
 import logging
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Point, Polygon
 
 from rampgis.synth.materials import BUILDING as BUILDING_CLASS
 from rampgis.synth.materials import MATERIAL_REFLECTANCE, Material
+from rampgis.synth.rays import (
+    _no_normals,
+    ellipsoid_normal,
+    random_facing_normals,
+    ray_box,
+    ray_ellipsoid,
+    ray_vertical_cylinder,
+)
 
 __all__ = [
     "ObstacleKind",
@@ -44,8 +51,6 @@ __all__ = [
     "Tree",
     "Pedestrian",
     "Building",
-    "ObstacleLayout",
-    "place_obstacles",
     "ray_box",
     "ray_vertical_cylinder",
     "ray_ellipsoid",
@@ -98,200 +103,6 @@ OBSTACLE_REFLECTANCE: dict[ObstacleKind, float] = {
     ObstacleKind.PEDESTRIAN: 0.25,
     ObstacleKind.BUILDING: MATERIAL_REFLECTANCE[Material.WALL],
 }
-
-
-# --------------------------------------------------------------------------- primitives
-
-
-def _no_normals(m: int) -> np.ndarray:
-    n = np.zeros((m, 3))
-    n[:, 2] = 1.0
-    return n
-
-
-def ray_box(
-    origins: np.ndarray,
-    dirs: np.ndarray,
-    center: np.ndarray,
-    half_size: np.ndarray,
-    yaw_rad: float,
-    *,
-    normals: bool = False,
-):
-    """Entry distance of rays into a box rotated by *yaw_rad* about z (slab method).
-
-    Parameters
-    ----------
-    origins, dirs : (m, 3) float
-        Ray origins and unit directions.
-    center, half_size : (3,) float
-        Box centre and half extents along its own axes.
-    yaw_rad : float
-        Rotation of the box's first axis from +x, counter-clockwise.
-    normals : bool
-        Also return the outward unit normal (m, 3) of the face hit.
-
-    Returns
-    -------
-    (m,) float
-        Distance to the first intersection, ``inf`` where the ray misses (or starts
-        inside); with *normals*, the tuple ``(t, normal)``.
-
-    >>> t = ray_box(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([5.0, 0, 0]),
-    ...             np.array([1.0, 1, 1]), 0.0)
-    >>> float(t[0])
-    4.0
-    >>> ray_box(np.zeros((1, 3)), np.array([[1.0, 0, 0]]), np.array([5.0, 0, 0]),
-    ...         np.array([1.0, 1, 1]), 0.0, normals=True)[1].tolist()
-    [[-1.0, 0.0, 0.0]]
-    """
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    # world -> box frame: a rotation about z by -yaw
-    ox = (origins[:, 0] - center[0]) * c + (origins[:, 1] - center[1]) * s
-    oy = -(origins[:, 0] - center[0]) * s + (origins[:, 1] - center[1]) * c
-    oz = origins[:, 2] - center[2]
-    dx = dirs[:, 0] * c + dirs[:, 1] * s
-    dy = -dirs[:, 0] * s + dirs[:, 1] * c
-    dz = dirs[:, 2]
-    t_near = np.full(len(origins), -np.inf)
-    t_far = np.full(len(origins), np.inf)
-    axis = np.zeros(len(origins), np.int8)
-    for k, (o, d, h) in enumerate(((ox, dx, half_size[0]), (oy, dy, half_size[1]),
-                                   (oz, dz, half_size[2]))):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / np.where(np.abs(d) < _EPS, _EPS, d)
-        t1 = (-h - o) * inv
-        t2 = (h - o) * inv
-        lo = np.minimum(t1, t2)
-        if normals:
-            axis[lo > t_near] = k
-        np.maximum(t_near, lo, out=t_near)
-        np.minimum(t_far, np.maximum(t1, t2), out=t_far)
-    hit = (t_near <= t_far) & (t_near > 0.0)
-    t = np.where(hit, t_near, np.inf)
-    if not normals:
-        return t
-    nb = np.zeros((len(origins), 3))
-    rows = np.arange(len(origins))
-    d_axis = np.stack([dx, dy, dz], axis=1)[rows, axis]
-    nb[rows, axis] = -np.sign(d_axis)
-    n = np.empty_like(nb)
-    n[:, 0] = nb[:, 0] * c - nb[:, 1] * s  # back to the world frame
-    n[:, 1] = nb[:, 0] * s + nb[:, 1] * c
-    n[:, 2] = nb[:, 2]
-    return t, n
-
-
-def ray_vertical_cylinder(
-    origins: np.ndarray,
-    dirs: np.ndarray,
-    center_xy: np.ndarray,
-    radius_m: float,
-    z0: float,
-    z1: float,
-    *,
-    normals: bool = False,
-):
-    """Entry distance of rays into a vertical cylinder ``z0 <= z <= z1`` (side or cap).
-
-    With *normals*, returns ``(t, normal)``: the radial normal on the side, +-z on a cap.
-
-    >>> t = ray_vertical_cylinder(np.array([[0.0, 0, 1]]), np.array([[1.0, 0, 0]]),
-    ...                           np.array([3.0, 0.0]), 0.5, 0.0, 2.0)
-    >>> float(t[0])
-    2.5
-    """
-    ox = origins[:, 0] - center_xy[0]
-    oy = origins[:, 1] - center_xy[1]
-    dx, dy, dz = dirs[:, 0], dirs[:, 1], dirs[:, 2]
-    a = dx * dx + dy * dy
-    b = ox * dx + oy * dy
-    cc = ox * ox + oy * oy - radius_m * radius_m
-    disc = b * b - a * cc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        t_side = np.where((disc >= 0) & (a > _EPS), (-b - sq) / a, np.inf)
-    finite = np.isfinite(t_side)
-    z_side = origins[:, 2] + np.where(finite, t_side, 0.0) * dz
-    t_side = np.where(finite & (t_side > 0) & (z_side >= z0) & (z_side <= z1), t_side, np.inf)
-    # caps (the top matters for rays from above, e.g. a tall sensor over a short bollard)
-    t_cap = np.full(len(origins), np.inf)
-    cap_z = np.zeros(len(origins))
-    for zc, up in ((z0, -1.0), (z1, 1.0)):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tc = (zc - origins[:, 2]) / np.where(np.abs(dz) < _EPS, _EPS, dz)
-        px = ox + tc * dx
-        py = oy + tc * dy
-        ok = (tc > 0) & (px * px + py * py <= radius_m * radius_m) & (tc < t_cap)
-        t_cap = np.where(ok, tc, t_cap)
-        cap_z = np.where(ok, up, cap_z)
-    t = np.minimum(t_side, t_cap)
-    if not normals:
-        return t
-    side = t_side <= t_cap
-    ts = np.where(np.isfinite(t), t, 0.0)
-    n = np.zeros((len(origins), 3))
-    n[:, 0] = np.where(side, (ox + ts * dx) / radius_m, 0.0)
-    n[:, 1] = np.where(side, (oy + ts * dy) / radius_m, 0.0)
-    n[:, 2] = np.where(side, 0.0, cap_z)
-    return t, n
-
-
-def ray_ellipsoid(
-    origins: np.ndarray,
-    dirs: np.ndarray,
-    center: np.ndarray,
-    radii: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Entry and exit distances of rays through an axis-aligned ellipsoid.
-
-    Returns ``(t_in, t_out)``, both ``inf`` where the ray misses.
-
-    >>> t_in, t_out = ray_ellipsoid(np.zeros((1, 3)), np.array([[0.0, 1, 0]]),
-    ...                             np.array([0.0, 10, 0]), np.array([1.0, 2, 1]))
-    >>> float(t_in[0]), float(t_out[0])
-    (8.0, 12.0)
-    """
-    o = (origins - center) / radii
-    d = dirs / radii
-    a = np.einsum("ij,ij->i", d, d)
-    b = np.einsum("ij,ij->i", o, d)
-    c = np.einsum("ij,ij->i", o, o) - 1.0
-    disc = b * b - a * c
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    t_in = (-b - sq) / a
-    t_out = (-b + sq) / a
-    hit = (disc >= 0) & (t_out > 0)
-    t_in = np.where(hit, np.maximum(t_in, 0.0), np.inf)
-    t_out = np.where(hit, t_out, np.inf)
-    return t_in, t_out
-
-
-def ellipsoid_normal(points: np.ndarray, center: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Outward unit normals (m, 3) of an axis-aligned ellipsoid at points on it.
-
-    >>> ellipsoid_normal(np.array([[0.0, 2.0, 0.0]]), np.zeros(3), np.array([1.0, 2, 1]))
-    array([[0., 1., 0.]])
-    """
-    g = (points - center) / (radii * radii)
-    return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), _EPS)
-
-
-def random_facing_normals(dirs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Unit normals of randomly oriented facets (leaves) hit by rays *dirs* (m, 3).
-
-    The cosine between each normal and the reversed ray is uniform on [0, 1], as for
-    an isotropic distribution of facet orientations seen from one side.
-    """
-    m = len(dirs)
-    cos = rng.uniform(0.0, 1.0, m)
-    perp = np.column_stack([-dirs[:, 1], dirs[:, 0], np.zeros(m)])
-    norm = np.linalg.norm(perp, axis=1, keepdims=True)
-    vertical = norm[:, 0] < 1e-9
-    perp[vertical] = (1.0, 0.0, 0.0)
-    norm[vertical] = 1.0
-    perp /= norm
-    return -cos[:, None] * dirs + np.sqrt(1.0 - cos * cos)[:, None] * perp
 
 
 # --------------------------------------------------------------------------- obstacles
@@ -665,218 +476,3 @@ class Building(Obstacle):
         i0 = np.clip(np.floor((lo - theta0) / step).astype(np.int64) - 2, 0, n_angles)
         i1 = np.clip(np.ceil((hi - theta0) / step).astype(np.int64) + 3, 0, n_angles)
         return near, i0, i1
-
-
-# --------------------------------------------------------------------------- placement
-
-
-@dataclass(frozen=True)
-class ObstacleLayout:
-    """How densely obstacles are placed (all lengths in metres).
-
-    Attributes
-    ----------
-    car_occupancy : float
-        Probability that a parking slot along a curb holds a car.
-    car_offset_m : float
-        Distance from the curb line to a parked car's long axis (road side).
-    pole_spacing_m, tree_spacing_m : float
-        Mean spacing along a curb line (gaps are jittered by +-30 %).
-    pole_offset_m, tree_offset_m : float
-        Distance from the curb line into the sidewalk.
-    pedestrians_per_100m : float
-        Mean number of pedestrians per 100 m of curb line.
-    ramp_clearance_m : float
-        Nothing stands closer than this to a ramp outline.
-    lane_clearance_m : float
-        Cars keep at least this distance from every driving trajectory (keeps them out
-        of the travel lanes and intersections).
-    """
-
-    car_occupancy: float = 0.6
-    car_offset_m: float = 1.2
-    pole_spacing_m: float = 28.0
-    pole_offset_m: float = 0.45
-    tree_spacing_m: float = 12.0
-    tree_offset_m: float = 1.0
-    pedestrians_per_100m: float = 4.0
-    ramp_clearance_m: float = 1.0
-    lane_clearance_m: float = 2.5
-    curb_check_m: float = 0.3
-
-
-@dataclass
-class _CurbFrame:
-    line: LineString
-    road_sign: float  # +1: road on the left normal, -1: road on the right normal
-    length: float = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.length = float(self.line.length)
-
-    def station(self, s: np.ndarray, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points at arc length *s* shifted *offset* towards the road (negative: sidewalk)
-        and the unit tangents there."""
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        p0 = shapely.get_coordinates(self.line.interpolate(np.maximum(s - 0.05, 0.0)))
-        p1 = shapely.get_coordinates(self.line.interpolate(np.minimum(s + 0.05, self.length)))
-        tan = p1 - p0
-        tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), _EPS)
-        left = np.column_stack([-tan[:, 1], tan[:, 0]])
-        base = shapely.get_coordinates(self.line.interpolate(s))
-        return base + (self.road_sign * np.asarray(offset))[:, None] * left, tan
-
-
-def _curb_frames(scene) -> list[_CurbFrame]:
-    """Each curb line with the side its road lies on (towards the nearest trajectory)."""
-    trajectories = [LineString(t) for t in scene.trajectories if len(t) >= 2]
-    frames = []
-    for cl in scene.curb_lines:
-        cl = np.asarray(cl, dtype=float)
-        if len(cl) < 2:
-            continue
-        line = LineString(cl)
-        mid = np.asarray(line.interpolate(0.5, normalized=True).coords[0])
-        nearest = min(trajectories, key=lambda t: t.distance(Point(mid)))
-        target = np.asarray(nearest.interpolate(nearest.project(Point(mid))).coords[0])
-        frame = _CurbFrame(line, 1.0)
-        _, tan = frame.station(np.array([0.5 * frame.length]), np.zeros(1))
-        left = np.array([-tan[0, 1], tan[0, 0]])
-        frame.road_sign = 1.0 if float(np.dot(target - mid, left)) >= 0 else -1.0
-        frames.append(frame)
-    return frames
-
-
-def _ramp_keepout(scene, clearance_m: float):
-    """Union of the buffered ramp outlines (shapely geometry) or ``None``."""
-    from rampgis.synth.truth import ramp_truth  # the scene model, imported when used
-
-    polys = []
-    for design in scene.ramps:
-        truth = ramp_truth(design)
-        outline = np.asarray(truth.outline_xy, dtype=float)
-        polys.append(Polygon(outline).buffer(clearance_m))
-    return shapely.union_all(polys) if polys else None
-
-
-def _gaps(rng: np.random.Generator, length: float, spacing: float, start: float) -> np.ndarray:
-    """Stations ``start, start + g1, ...`` below *length* with jittered gaps."""
-    n = int(length / spacing) + 2
-    steps = spacing * rng.uniform(0.7, 1.3, size=n)
-    s = start + np.concatenate([[0.0], np.cumsum(steps)])
-    return s[s < length]
-
-
-def place_obstacles(
-    scene,
-    rng: np.random.Generator,
-    layout: ObstacleLayout | None = None,
-) -> list[Obstacle]:
-    """Seeded street furniture for *scene*.
-
-    Cars fill parking slots on the road side of each curb line, poles and trees stand
-    on the sidewalk side, pedestrians walk on the sidewalk. Nothing is placed within
-    ``layout.ramp_clearance_m`` of a ramp outline (``ramp_truth(design).outline_xy``),
-    outside ``scene.bounds_m``, or (for the sidewalk objects) where the ground is not
-    raised above the road, so an obstacle never sits in a curb cut.
-
-    Parameters
-    ----------
-    scene
-        A street scene (``curb_lines``, ``trajectories``, ``ramps``, ``bounds_m``,
-        ``height_m``).
-    rng
-        The only source of randomness.
-    layout
-        Densities and offsets; the defaults give a typical urban block.
-
-    Returns
-    -------
-    list of Obstacle
-    """
-    lay = layout or ObstacleLayout()
-    keepout = _ramp_keepout(scene, lay.ramp_clearance_m)
-    xmin, ymin, xmax, ymax = scene.bounds_m
-    area = shapely.box(xmin, ymin, xmax, ymax)
-    lanes = shapely.union_all(
-        [LineString(t).buffer(lay.lane_clearance_m) for t in scene.trajectories if len(t) >= 2]
-    )
-    out: list[Obstacle] = []
-
-    def free(geom) -> bool:
-        return area.contains(geom) and (keepout is None or not keepout.intersects(geom))
-
-    def raised(xy: np.ndarray, frame: _CurbFrame, s: float) -> bool:
-        road_xy, _ = frame.station(np.array([s]), np.array([lay.curb_check_m]))
-        z = scene.height_m(np.vstack([xy[None, :], road_xy]))
-        return bool(z[0] > z[1] + 0.05)
-
-    for frame in _curb_frames(scene):
-        # parked cars: slots of car length + gap
-        s = rng.uniform(0.0, 3.0)
-        while s < frame.length - 2.5:
-            length = rng.uniform(4.2, 5.0)
-            sc = s + 0.5 * length
-            if rng.random() < lay.car_occupancy:
-                xy, tan = frame.station(np.array([sc]), np.array([lay.car_offset_m]))
-                z = float(scene.height_m(xy)[0])
-                car = Car(
-                    center_xy=(float(xy[0, 0]), float(xy[0, 1])),
-                    heading_rad=float(np.arctan2(tan[0, 1], tan[0, 0])),
-                    ground_z=z,
-                    length_m=length,
-                    width_m=rng.uniform(1.75, 1.95),
-                    height_m=rng.uniform(1.4, 1.8),
-                )
-                fp = car.footprint()
-                if free(fp) and not lanes.intersects(fp):
-                    out.append(car)
-            s += length + rng.uniform(0.8, 2.5)
-
-        sidewalk_items = [
-            (
-                _gaps(rng, frame.length, lay.pole_spacing_m, rng.uniform(2, lay.pole_spacing_m)),
-                lay.pole_offset_m,
-                "pole",
-            ),
-            (
-                _gaps(rng, frame.length, lay.tree_spacing_m, rng.uniform(2, lay.tree_spacing_m)),
-                lay.tree_offset_m,
-                "tree",
-            ),
-        ]
-        n_ped = rng.poisson(lay.pedestrians_per_100m * frame.length / 100.0)
-        sidewalk_items.append((np.sort(rng.uniform(0, frame.length, n_ped)), None, "pedestrian"))
-        for stations, offset, what in sidewalk_items:
-            if len(stations) == 0:
-                continue
-            offs = (
-                np.full(len(stations), offset)
-                if offset is not None
-                else rng.uniform(1.5, 3.0, len(stations))
-            )
-            pts, _ = frame.station(stations, -offs)
-            zs = scene.height_m(pts)
-            for xy, z, st in zip(pts, zs, stations, strict=True):
-                xy_t = (float(xy[0]), float(xy[1]))
-                if what == "pole":
-                    obj: Obstacle = Pole(xy_t, float(z), height_m=rng.uniform(5.5, 9.0))
-                elif what == "tree":
-                    r = rng.uniform(1.8, 3.0)
-                    obj = Tree(
-                        xy_t,
-                        float(z),
-                        trunk_height_m=rng.uniform(2.3, 3.2),
-                        crown_radii_m=(r, r * rng.uniform(0.85, 1.15), r * rng.uniform(0.7, 1.0)),
-                    )
-                else:
-                    obj = Pedestrian(xy_t, float(z), height_m=rng.uniform(1.55, 1.90))
-                fp = obj.footprint().buffer(0.2 if what == "pedestrian" else 0.0)
-                if free(fp) and raised(xy, frame, float(st)) and not _overlaps(fp, out):
-                    out.append(obj)
-    log.debug("placed %d obstacles", len(out))
-    return out
-
-
-def _overlaps(fp: Polygon, placed: Sequence[Obstacle]) -> bool:
-    return any(fp.intersects(o.footprint()) for o in placed)

@@ -13,7 +13,8 @@ import shapely
 from rampgis.errors import CRSError, InputDataError, OutputError
 from rampgis.io import read_tile
 from rampgis.synth.generate import MAX_TILES, false_origin, generate_scene
-from rampgis.synth.obstacles import ObstacleKind, place_obstacles
+from rampgis.synth.obstacles import ObstacleKind
+from rampgis.synth.placement import place_obstacles
 from rampgis.synth.scanner import ScannerConfig
 from rampgis.synth.surfaces import build_street_scene
 from rampgis.synth.truth import ramp_truth

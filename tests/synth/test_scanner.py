@@ -16,12 +16,10 @@ from rampgis.synth.obstacles import (
     Pedestrian,
     Pole,
     Tree,
-    place_obstacles,
-    ray_box,
-    ray_ellipsoid,
-    ray_vertical_cylinder,
 )
+from rampgis.synth.placement import place_obstacles
 from rampgis.synth.raycast import HeightRaster, intersect_heightfield
+from rampgis.synth.rays import ray_box, ray_ellipsoid, ray_vertical_cylinder
 from rampgis.synth.scanner import ScannerConfig, ScanResult, scan
 
 CURB_M = 0.1524
