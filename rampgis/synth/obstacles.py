@@ -32,6 +32,7 @@ from shapely.geometry import Point, Polygon
 from rampgis.synth.materials import BUILDING as BUILDING_CLASS
 from rampgis.synth.materials import MATERIAL_REFLECTANCE, Material
 from rampgis.synth.rays import (
+    _EPS,
     _no_normals,
     ellipsoid_normal,
     random_facing_normals,
@@ -61,7 +62,6 @@ __all__ = [
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
 
-_EPS = 1e-12
 
 
 class ObstacleKind(enum.IntEnum):

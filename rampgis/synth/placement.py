@@ -16,13 +16,12 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from rampgis.synth.obstacles import Car, Obstacle, Pedestrian, Pole, Tree
+from rampgis.synth.rays import _EPS
 
 __all__ = ["ObstacleLayout", "place_obstacles"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
-
-_EPS = 1e-12
 
 
 @dataclass(frozen=True)
