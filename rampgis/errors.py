@@ -19,6 +19,7 @@ __all__ = [
     "NoRampLabelsError",
     "GeometryError",
     "RuleSetError",
+    "WeightsError",
     "OutputError",
 ]
 
@@ -65,3 +66,7 @@ class GeometryError(RampgisError, ValueError):
 
 class RuleSetError(RampgisError, ValueError):
     """A rule set is unknown or malformed."""
+
+
+class WeightsError(RampgisError, ValueError):
+    """A model weights file is missing, altered (hash mismatch) or of the wrong kind."""

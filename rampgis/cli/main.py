@@ -74,9 +74,12 @@ for _mod in SUBCOMMAND_MODULES:
 
 
 def main() -> None:
-    """Entry point that turns library errors into one clear line and exit code 2."""
+    """Entry point that turns library errors into one clear line and exit code 2.
+
+    Usage errors (unknown options, missing arguments) are click's: usage, message, exit 2.
+    """
     try:
-        app(standalone_mode=False)
+        app()
     except RampgisError as exc:
         typer.secho(f"error: {exc}", err=True, fg="red")
         raise SystemExit(2) from None

@@ -1,0 +1,3 @@
+"""Evaluation: data splits and agreement with ground truth."""
+
+__all__: list[str] = []
