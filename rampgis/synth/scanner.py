@@ -75,6 +75,7 @@ __all__ = [
     "CURB_FACE_MIN_M",
     "ScannerConfig",
     "ScanResult",
+    "nearest_per_ray",
     "scan",
 ]
 
@@ -157,11 +158,24 @@ def _obstacle_hits(pr: Profiles, c0: int, windows, thetas, cfg, rng):
     if not ids:
         return np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.uint8), np.zeros((0, 3))
     ids_a, ts_a = np.concatenate(ids), np.concatenate(ts)
-    order = np.lexsort((ts_a, ids_a))
-    ids_a = ids_a[order]
-    first = np.flatnonzero(np.concatenate([[True], ids_a[1:] != ids_a[:-1]]))
-    sel = order[first]
-    return ids_a[first], ts_a[sel], np.concatenate(kinds)[sel], np.concatenate(normals)[sel]
+    sel = nearest_per_ray(ids_a, ts_a)
+    return ids_a[sel], ts_a[sel], np.concatenate(kinds)[sel], np.concatenate(normals)[sel]
+
+
+def nearest_per_ray(ray_ids: np.ndarray, t_m: np.ndarray) -> np.ndarray:
+    """Indices of the nearest hit of each ray, sorted by ray id (empty input: empty).
+
+    >>> nearest_per_ray(np.array([4, 2, 4]), np.array([1.0, 3.0, 0.5])).tolist()
+    [1, 2]
+    >>> nearest_per_ray(np.zeros(0, np.int64), np.zeros(0)).tolist()
+    []
+    """
+    if len(ray_ids) == 0:
+        return np.zeros(0, np.int64)
+    order = np.lexsort((t_m, ray_ids))
+    sorted_ids = ray_ids[order]
+    first = np.flatnonzero(np.concatenate([[True], sorted_ids[1:] != sorted_ids[:-1]]))
+    return order[first]
 
 
 def _first_hits(g_ids, g_t, ob_ids, ob_t):
