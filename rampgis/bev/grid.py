@@ -132,7 +132,7 @@ class RasterGrid:
         c1, r1 = self.map_to_pixel(xmax, ymin)
         c0, r0 = int(np.floor(c0 + 1e-9)), int(np.floor(r0 + 1e-9))
         c1, r1 = int(np.ceil(c1 - 1e-9)), int(np.ceil(r1 - 1e-9))
-        t = self.transform * Affine.translation(c0, r0)
+        t = self.transform @ Affine.translation(c0, r0)
         return RasterGrid(t, max(1, r1 - r0), max(1, c1 - c0), self.crs)
 
 

@@ -17,7 +17,11 @@ from rampgis.errors import RampgisError
 
 __all__ = ["app", "main"]
 
-SUBCOMMAND_MODULES = ("rampgis.cli.synth", "rampgis.cli.measure")
+SUBCOMMAND_MODULES = (
+    "rampgis.cli.synth",
+    "rampgis.cli.rasterize",
+    "rampgis.cli.measure",
+)
 
 app = typer.Typer(
     name="rampgis",
