@@ -313,7 +313,10 @@ def iter_patches(
         t = layout.lattice.transform @ Affine.translation(0, top)
         canvas = RasterGrid(t, h_px, layout.lattice.width, layout.lattice.crs)
         sums = BandSums.zeros(canvas, intensity=has_intensity, height=True)
-        for chunk in iter_chunks(path, crs=crs, chunk_points=chunk_points, origin=first.origin):
+        chunks = iter_chunks(
+            path, crs=crs, chunk_points=chunk_points, origin=first.origin, warn_units=False
+        )
+        for chunk in chunks:
             xy, h, ci = street_points(chunk, ground)
             accumulate_into(
                 sums, xy[:, 0], xy[:, 1], intensity=ci if has_intensity else None, height_m=h

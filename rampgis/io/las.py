@@ -95,10 +95,13 @@ def iter_chunks(
     crs: str | int | pyproj.CRS | None = None,
     chunk_points: int = DEFAULT_CHUNK_POINTS,
     origin: np.ndarray | None = None,
+    warn_units: bool = True,
 ) -> Iterator[PointTile]:
     """Stream a LAS/LAZ/COPC file as tiles of at most *chunk_points* points.
 
-    All chunks share one local origin (the header minimum unless given).
+    All chunks share one local origin (the header minimum unless given). A CRS without
+    a vertical part logs that heights are taken in the horizontal unit, unless
+    *warn_units* is false (for the second pass over a file already warned about).
 
     Raises
     ------
@@ -114,7 +117,7 @@ def iter_chunks(
     with reader:
         header = reader.header
         the_crs = _resolve_crs(header, crs, name)
-        units = crs_units(the_crs, source=name)
+        units = crs_units(the_crs, source=name, warn=warn_units)
         scale = np.array([units.horizontal_unit_m] * 2 + [units.vertical_unit_m])
         if origin is None:
             origin = np.floor(np.asarray(header.mins, dtype=np.float64))
