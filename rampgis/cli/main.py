@@ -20,7 +20,9 @@ __all__ = ["app", "main"]
 SUBCOMMAND_MODULES = (
     "rampgis.cli.synth",
     "rampgis.cli.rasterize",
+    "rampgis.cli.segment",
     "rampgis.cli.measure",
+    "rampgis.cli.train",
 )
 
 app = typer.Typer(

@@ -39,7 +39,9 @@ log.addHandler(logging.NullHandler())
 KINDS: tuple[str, ...] = ("detector", "segmenter")
 """The model kinds rampgis knows."""
 
-SHIPPED: dict[str, str] = {}
+SHIPPED: dict[str, str] = {
+    "segmenter": "1925bc39a61907253bb8bd68a78eadfa46124f2876eba9cde6efd743d514503a",
+}
 """sha256 of each shipped ``rampgis/weights/<kind>.pt``; a file that differs is refused."""
 
 _HERE = Path(__file__).resolve().parent
