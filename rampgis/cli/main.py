@@ -20,6 +20,7 @@ __all__ = ["app", "main"]
 SUBCOMMAND_MODULES = (
     "rampgis.cli.synth",
     "rampgis.cli.rasterize",
+    "rampgis.cli.detect",
     "rampgis.cli.segment",
     "rampgis.cli.measure",
     "rampgis.cli.train",
