@@ -7,8 +7,8 @@ with weights tapering to the patch borders (:class:`~rampgis.detect.merge.Mosaic
 boxes are decoded once from the mosaic, so a ramp seen by several patches gives one box.
 
 A detection is the tight map-axis box of the center ramp, warning surface and flares, in the
-tile CRS; :func:`grow_box` (10 % per side) and :func:`crop_detection` cut the points for
-segmentation.
+tile CRS; :func:`crop_detection` cuts the points for segmentation and measurement from the
+box grown 10 % per side and at least :data:`CROP_MIN_MARGIN_M` (so the landing is inside).
 """
 
 from __future__ import annotations
@@ -34,6 +34,8 @@ from rampgis.errors import InputDataError
 from rampgis.io import PointTile, read_tile
 
 __all__ = [
+    "CROP_GROW_FRACTION",
+    "CROP_MIN_MARGIN_M",
     "DETECTION_COLUMNS",
     "Detector",
     "crop_detection",
@@ -50,18 +52,43 @@ DETECTION_COLUMNS: tuple[str, ...] = ("det_id", "source", "score", "ramp_id")
 """Attribute columns of the ``detections`` layer (plus ``geometry``)."""
 
 
-def grow_box(bounds, fraction: float = 0.10) -> tuple[float, float, float, float]:
-    """A box grown by *fraction* of its width/height on every side.
+CROP_GROW_FRACTION = 0.10
+"""Growth of a detection box per side for its crop, as a fraction of its extent."""
+
+CROP_MIN_MARGIN_M = 1.5
+"""Least growth per side of a crop, metres.
+
+10 % of a 4 m box is 0.4 m, less than the 49.75 in (1.26 m) landing the form asks for and
+the gutter in front: the landing and gutter searches would run off the crop, and the
+segmenter (trained on crops that hold them) would see a frame it never saw. On held-out
+synthetic scenes (s901, s902; bench/bench_chain.py) the chain detector -> segmenter ->
+measure gave 3 of 9 ramps measured and 1 of 3 statuses right with 10 % alone, and 7 of 9
+measured and 7 of 7 right with at least 1.5 m.
+"""
+
+
+def grow_box(
+    bounds, fraction: float = CROP_GROW_FRACTION, *, min_margin: float = 0.0
+) -> tuple[float, float, float, float]:
+    """A box grown on every side by *fraction* of its extent, and by at least *min_margin*.
+
+    *min_margin* is in the units of *bounds*.
 
     Examples
     --------
     >>> grow_box((0.0, 0.0, 10.0, 4.0), 0.10)
     (-1.0, -0.4, 11.0, 4.4)
+    >>> grow_box((0.0, 0.0, 10.0, 4.0), 0.10, min_margin=0.5)
+    (-1.0, -0.5, 11.0, 4.5)
     """
     xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-    if xmax < xmin or ymax < ymin or fraction < 0:
-        raise ValueError(f"need an ordered box and fraction >= 0, got {bounds}, {fraction}")
-    dx, dy = (xmax - xmin) * fraction, (ymax - ymin) * fraction
+    if xmax < xmin or ymax < ymin or fraction < 0 or min_margin < 0:
+        raise ValueError(
+            f"need an ordered box, fraction >= 0 and min_margin >= 0, got {bounds}, "
+            f"{fraction}, {min_margin}"
+        )
+    dx = max((xmax - xmin) * fraction, min_margin)
+    dy = max((ymax - ymin) * fraction, min_margin)
     return (xmin - dx, ymin - dy, xmax + dx, ymax + dy)
 
 
@@ -69,16 +96,22 @@ def crop_detection(
     path: str | os.PathLike,
     box,
     *,
-    grow: float = 0.10,
+    grow: float = CROP_GROW_FRACTION,
+    min_margin_m: float = CROP_MIN_MARGIN_M,
     crs=None,
 ) -> PointTile:
-    """The points of *path* inside the detection *box* grown by *grow* per side.
+    """The points of *path* inside the detection *box*, grown for segmentation and measuring.
 
     *box* is ``(xmin, ymin, xmax, ymax)`` in the file's CRS, or a shapely geometry (its
-    bounds are used).
+    bounds are used); it grows by *grow* of its extent per side and at least
+    *min_margin_m* metres (see :data:`CROP_MIN_MARGIN_M`).
     """
+    from rampgis.io import crs_units, file_crs
+
     bounds = box.bounds if hasattr(box, "bounds") else box
-    return read_tile(path, crs=crs, bounds=grow_box(bounds, grow))
+    unit_m = crs_units(file_crs(path, crs=crs), warn=False).horizontal_unit_m
+    grown = grow_box(bounds, grow, min_margin=min_margin_m / unit_m)
+    return read_tile(path, crs=crs, bounds=grown)
 
 
 @dataclass

@@ -28,7 +28,14 @@ from rampgis.errors import CRSError, InputDataError, LasReadError, LasWriteError
 from rampgis.io.crs import crs_units, parse_crs
 from rampgis.io.tile import PointTile
 
-__all__ = ["read_header_crs", "iter_chunks", "read_tile", "write_tile", "DEFAULT_CHUNK_POINTS"]
+__all__ = [
+    "DEFAULT_CHUNK_POINTS",
+    "file_crs",
+    "iter_chunks",
+    "read_header_crs",
+    "read_tile",
+    "write_tile",
+]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -87,6 +94,21 @@ def _resolve_crs(header, crs: str | int | pyproj.CRS | None, name: str) -> pypro
             "--crs EPSG:XXXX (e.g. EPSG:2226 for California zone II, US survey feet)"
         )
     return found
+
+
+def file_crs(source: PathOrFile, *, crs: str | int | pyproj.CRS | None = None) -> pyproj.CRS:
+    """The CRS of a LAS/LAZ file from its header alone (or *crs* when given).
+
+    Raises
+    ------
+    LasReadError
+        If the file is missing or not LAS/LAZ.
+    CRSError
+        If the file has no CRS and none is given.
+    """
+    name = _name(source)
+    with _open(source) as reader:
+        return _resolve_crs(reader.header, crs, name)
 
 
 def iter_chunks(

@@ -97,11 +97,16 @@ def test_crop_detection_reads_grown_box(tmp_path, rng):
     write_tile(tile, path)
     x0, y0 = 6_000_000.0 + 10 / FT, 2_000_000.0 + 10 / FT
     box = (x0, y0, x0 + 5 / FT, y0 + 5 / FT)
-    crop = crop_detection(path, box)
+    crop = crop_detection(path, box, min_margin_m=0.0)
     xy = crop.to_crs_coords(crop.xyz_m)[:, :2]
     grown = grow_box(box, 0.10)
     assert (xy[:, 0] >= grown[0] - 1e-6).all() and (xy[:, 0] <= grown[2] + 1e-6).all()
     assert xy[:, 0].min() < box[0]  # the 10 % margin is included
+    # the default keeps at least 1.5 m per side (in feet here), for the landing
+    wide = crop_detection(path, box)
+    xy = wide.to_crs_coords(wide.xyz_m)[:, :2]
+    assert xy[:, 0].min() < box[0] - 1.4 / FT and xy[:, 1].max() > box[3] + 1.4 / FT
+    assert xy[:, 0].min() >= box[0] - 1.5 / FT - 1e-6
 
 
 def test_tta_prediction_is_rotation_equivariant(rng, tiny_weights):
