@@ -8,7 +8,7 @@ import typer
 
 from rampgis.errors import RampgisError
 
-__all__ = ["detect", "register"]
+__all__ = ["crop_file_name", "detect", "register"]
 
 _HELP = """Detect curb ramps in point-cloud tiles with the learned BEV detector.
 
@@ -18,7 +18,11 @@ extent of its center ramp, warning surface and flares, in the tile CRS. The boxe
 tiles go to the `detections` layer (det_id, source, score, ramp_id) of one GeoPackage.
 A tile that cannot be read is reported and skipped; the others are still written.
 
-Example: rampgis detect tiles/*.laz -o detections.gpkg --score-threshold 0.4
+With --crops DIR, the points of each detection (its box grown 10 % per side and at least
+1.5 m, so the landing and gutter are inside) are written to DIR/<det_id>.laz, ready for
+`rampgis segment` and `rampgis measure`.
+
+Example: rampgis detect tiles/*.laz -o detections.gpkg --crops crops/
 """
 
 
@@ -33,6 +37,9 @@ def detect(
     ),
     crs: str | None = typer.Option(
         None, "--crs", help="CRS of tiles that lack one, e.g. EPSG:2226."
+    ),
+    crops: Path | None = typer.Option(
+        None, "--crops", help="Also write each detection's point crop to this folder (LAZ)."
     ),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
@@ -64,6 +71,12 @@ def detect(
                 fg="yellow",
             )
             continue
+        if crops is not None:
+            try:
+                _write_crops(path, frame, crops, crs)
+            except (RampgisError, OSError) as exc:
+                failed.append(path)
+                typer.secho(f"{path}: crops not written ({exc})", err=True, fg="yellow")
         frames.append(frame)
     if not frames:
         typer.secho("error: no tile could be processed", err=True, fg="red")
@@ -81,6 +94,28 @@ def detect(
     )
     if failed:
         raise typer.Exit(1)
+
+
+def crop_file_name(det_id: str) -> str:
+    """A portable file name for a detection id (``tile:x:y`` -> ``tile_x_y.laz``).
+
+    >>> crop_file_name("tile_000:6012345.5:2012345.0")
+    'tile_000_6012345.5_2012345.0.laz'
+    """
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in det_id) + ".laz"
+
+
+def _write_crops(path: Path, frame, out_dir: Path, crs) -> None:
+    from rampgis.detect import crop_detection
+    from rampgis.errors import OutputError
+    from rampgis.io import write_tile
+
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"--crops {out_dir}: cannot create the folder ({exc})") from exc
+    for det_id, geom in zip(frame["det_id"], frame.geometry, strict=True):
+        write_tile(crop_detection(path, geom, crs=crs), out_dir / crop_file_name(det_id))
 
 
 def _same_crs(a, b) -> bool:

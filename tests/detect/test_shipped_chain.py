@@ -1,0 +1,81 @@
+"""The shipped detector and segmenter on a seeded synthetic tile they never saw.
+
+One 60 m tile (seed 7; the models were trained on seeds 101-122) is generated once; the
+shipped detector must find its ramps, and one detection must go through crop ->
+segmenter -> geometry -> verdict without ever calling a violating ramp compliant.
+"""
+
+from __future__ import annotations
+
+import geopandas as gpd
+import numpy as np
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from rampgis.cli.detect import register
+from rampgis.detect import detect_tile, read_detections
+from rampgis.detect.metrics import box_iou, evaluate_boxes
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    from rampgis.synth.generate import generate_scene
+
+    out = tmp_path_factory.mktemp("scene7")
+    res = generate_scene(out, n_tiles=1, seed=7, progress=False)
+    truth = gpd.read_file(res.truth_gpkg, layer="truth_ramps")
+    return out / "tile_000_unlabeled.laz", truth
+
+
+def test_shipped_detector_finds_the_ramps(scene):
+    tile, truth = scene
+    dets = detect_tile(tile)
+    assert dets.crs == truth.crs
+    boxes = np.array([g.bounds for g in dets.geometry])
+    tboxes = np.array([g.bounds for g in truth.geometry])
+    m = evaluate_boxes(boxes, dets["score"].to_numpy(), tboxes)
+    assert len(truth) >= 3
+    assert m.recall >= 0.8, m
+    assert m.fp <= 1, m
+    assert dets["det_id"].is_unique
+
+
+def test_detect_crops_segment_measure(scene, tmp_path):
+    from rampgis.io import read_tile
+    from rampgis.measure.process import process_ramp
+    from rampgis.segment.infer import segment_tile
+    from rampgis.segment.labels import LabeledRamp
+
+    tile, truth = scene
+    app = typer.Typer()
+
+    @app.callback()
+    def _root() -> None:
+        """Test root."""
+
+    register(app)
+    out, crops = tmp_path / "det.gpkg", tmp_path / "crops"
+    res = CliRunner().invoke(app, ["detect", str(tile), "-o", str(out), "--crops", str(crops),
+                                   "--no-progress"])
+    assert res.exit_code == 0, res.output
+    dets = read_detections(out)
+    files = sorted(crops.glob("*.laz"))
+    assert len(files) == len(dets) > 0
+    # the detection that best matches a truth outline goes through the whole chain
+    iou = box_iou(np.array([g.bounds for g in dets.geometry]),
+                  np.array([g.bounds for g in truth.geometry]))
+    i, j = np.unravel_index(np.argmax(iou), iou.shape)
+    assert iou[i, j] >= 0.5
+    from rampgis.cli.detect import crop_file_name
+
+    crop = read_tile(crops / crop_file_name(dets["det_id"].iloc[i]))
+    labeled = segment_tile(crop)
+    assert {120, 122, 123} <= set(np.unique(labeled.classification).tolist())
+    result = process_ramp(LabeledRamp.from_tile(labeled))
+    status = result.verdict.status
+    assert status in {"compliant", "non_compliant", "review", "qc_failed"}
+    if status == "compliant":
+        assert truth["status"].iloc[j] == "compliant"
