@@ -1,5 +1,6 @@
 # Two commands on a fresh machine:
-#   make demo   install into .venv and run the main job on built-in demo data
+#   make demo   install into .venv and run the main job on built-in demo data:
+#               a synthetic tile -> detect -> segment -> measure and judge every ramp
 #   make test   install into .venv (with test extras) and run ruff + the test suite
 PYTHON ?= python3
 VENV ?= .venv
@@ -20,12 +21,17 @@ install-test: $(BIN)/python
 
 demo: install
 	$(BIN)/rampgis synth $(DEMO_OUT) --tiles 1 --seed 7 --no-progress
-	mkdir -p $(DEMO_OUT)/records
-	for crop in $(DEMO_OUT)/crops/*.laz; do \
+	$(BIN)/rampgis detect $(DEMO_OUT)/tile_000_unlabeled.laz -o $(DEMO_OUT)/detections.gpkg \
+	  --crops $(DEMO_OUT)/detected --no-progress
+	mkdir -p $(DEMO_OUT)/labeled $(DEMO_OUT)/records
+	for crop in $(DEMO_OUT)/detected/*.laz; do \
 	  name=$$(basename $$crop .laz); \
-	  $(BIN)/rampgis measure $$crop --json $(DEMO_OUT)/records/$$name.json \
-	    --plot $(DEMO_OUT)/records/$$name.png || exit 1; \
+	  $(BIN)/rampgis segment $$crop -o $(DEMO_OUT)/labeled/$$name.laz && \
+	  $(BIN)/rampgis measure $(DEMO_OUT)/labeled/$$name.laz \
+	    --json $(DEMO_OUT)/records/$$name.json --plot $(DEMO_OUT)/records/$$name.png \
+	    || echo "$$name: not measured (see the message above)"; \
 	done
+	@echo "records: $(DEMO_OUT)/records/*.json (status, measurements, corners)"
 
 test: install-test
 	$(BIN)/ruff check rampgis tests bench
