@@ -77,6 +77,16 @@ def _set_threads(threads: int | None) -> None:
         torch.set_num_threads(max(1, int(threads)))
 
 
+def _train(run, out: Path) -> None:
+    """Run a training closure; a library error becomes one line and exit code 2."""
+    try:
+        metrics = run()
+    except RampgisError as exc:
+        typer.secho(f"error: {exc}", err=True, fg="red")
+        raise typer.Exit(2) from None
+    _report(out, metrics)
+
+
 def _report(out: Path, metrics: dict) -> None:
     typer.echo(f"wrote {out} and {out.with_suffix('.json').name}")
     keep = {k: v for k, v in metrics.items() if isinstance(v, int | float | str)}
@@ -101,23 +111,14 @@ def detector(
     """Train the ramp detector on BEV patches of labeled synthetic tiles."""
     from rampgis.detect.train import train_detector
 
-    try:
+    def run() -> dict:
         _set_threads(threads)
-        metrics = train_detector(
-            data_dirs=_synth_dirs(data),
-            real_dir=_real(real),
-            out_path=out,
-            seed=seed,
-            steps=steps,
-            batch_size=batch_size,
-            lr=lr,
-            cache_dir=cache_dir,
-            progress=progress,
+        return train_detector(
+            data_dirs=_synth_dirs(data), real_dir=_real(real), out_path=out, seed=seed,
+            steps=steps, batch_size=batch_size, lr=lr, cache_dir=cache_dir, progress=progress,
         )
-    except RampgisError as exc:
-        typer.secho(f"error: {exc}", err=True, fg="red")
-        raise typer.Exit(2) from None
-    _report(out, metrics)
+
+    _train(run, out)
 
 
 @train_app.command("segmenter")
@@ -144,25 +145,15 @@ def segmenter(
     """Train the component segmenter on labeled ramp crops."""
     from rampgis.segment.train import train_segmenter
 
-    try:
-        metrics = train_segmenter(
-            synth_dirs=_synth_dirs(data),
-            real_dir=_real(real),
-            out_path=out,
-            seed=seed,
-            steps=steps,
-            batch_size=batch_size,
-            lr=lr,
-            n_analytic=n_analytic,
-            synth_repeats=synth_repeats,
-            real_repeats=real_repeats,
-            threads=threads,
+    def run() -> dict:
+        return train_segmenter(
+            synth_dirs=_synth_dirs(data), real_dir=_real(real), out_path=out, seed=seed,
+            steps=steps, batch_size=batch_size, lr=lr, n_analytic=n_analytic,
+            synth_repeats=synth_repeats, real_repeats=real_repeats, threads=threads,
             progress=progress,
         )
-    except RampgisError as exc:
-        typer.secho(f"error: {exc}", err=True, fg="red")
-        raise typer.Exit(2) from None
-    _report(out, metrics)
+
+    _train(run, out)
 
 
 def register(app: typer.Typer) -> None:
