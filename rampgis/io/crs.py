@@ -66,7 +66,9 @@ def crs_units(crs: pyproj.CRS, *, source: str = "", warn: bool = True) -> CRSUni
     if crs.is_geographic:
         raise CRSError(
             f"{source}: CRS {crs.name!r} is geographic (degrees); reproject the cloud to a "
-            "projected CRS in metres or feet (e.g. a State Plane or UTM zone) first"
+            "projected CRS in metres or feet (e.g. a State Plane or UTM zone) first, for "
+            "example `pdal translate in.laz out.laz reprojection "
+            '--filters.reprojection.out_srs="EPSG:2226"`'
         )
     horiz = crs
     vert = None
