@@ -159,12 +159,7 @@ def _outer_corner(xyz, labels, planes, lines, corners, code, cfg) -> tuple[np.nd
     dist = np.abs(sep.side(xy[flare]))
     far = xy[flare[int(np.argmin(np.abs(dist - np.quantile(dist, 0.995))))]]
     line = Line2D.through(top_corner, far)
-    if line.side(xy[flare].mean(axis=0)) < 0:
-        line = line.flipped()
-    d = line.direction
-    x0 = float(line.intersect(bottom) @ d)
-    x1 = float(top_corner @ d)
-    seg = (min(x0, 0.5 * (x0 + x1)), max(x0, 0.5 * (x0 + x1)))
+    flare_mean = xy[flare].mean(axis=0)
     # the curb face and the gutter are below the bottom line: keep them out
     above = np.flatnonzero(bottom.side(xy) > cfg["curb_clearance_m"])
     pts = xyz[above]
@@ -172,6 +167,14 @@ def _outer_corner(xyz, labels, planes, lines, corners, code, cfg) -> tuple[np.nd
     walk = None
     fit = None
     for _ in range(2):
+        # the segment is re-expressed along each refitted line: positions along a turned
+        # direction shift by (distance from the origin) x sin(turn)
+        if line.side(flare_mean) < 0:
+            line = line.flipped()
+        d = line.direction
+        x0 = float(line.intersect(bottom) @ d)
+        x1 = float(top_corner @ d)
+        seg = (min(x0, 0.5 * (x0 + x1)), max(x0, 0.5 * (x0 + x1)))
         s = line.side(pts[:, :2])
         along = pts[:, :2] @ d
         in_seg = (along >= seg[0]) & (along <= seg[1])

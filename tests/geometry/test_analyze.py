@@ -159,3 +159,33 @@ def test_real_crops_give_corners_or_reasons(real_crops):
         assert g.qc.passed == (not g.qc.reasons), path.name
         if g.qc.passed:
             assert np.isfinite(g.corners_m).all(), path.name
+
+
+def _spill_left_flare(ramp, truth, width_m=0.25):
+    """Labels as a segmenter may give them: the left flare runs past its outer edge."""
+    xy = ramp.xyz_m[:, :2]
+    p1, p5 = truth.corners["P1"][:2], truth.corners["P5"][:2]
+    d = (p1 - p5) / np.linalg.norm(p1 - p5)
+    n = np.array([-d[1], d[0]])
+    centre = truth.corners["P4"][:2]
+    side = (xy - p5) @ n * np.sign((centre - p5) @ n)     # > 0 toward the ramp
+    along = (xy - p5) @ d
+    length = np.linalg.norm(p1 - p5)
+    spill = (side < 0) & (side > -width_m) & (along > 0.2) & (along < 0.8 * length)
+    labels = ramp.labels.copy()
+    labels[spill & (labels != 125)] = 122
+    return labels
+
+
+@pytest.mark.parametrize("shift_m", [(0.0, 0.0), (500.0, -300.0)])
+def test_rough_flare_labels_far_from_the_origin(small_ramp, shift_m):
+    """A flare outer edge refit that turns must still find its points, wherever the
+    local origin is (the search segment is re-expressed along each refitted line)."""
+    ramp, truth = small_ramp
+    labels = _spill_left_flare(ramp, truth)
+    xyz = ramp.xyz_m.copy()
+    xyz[:, :2] += np.array(shift_m)
+    g = geometry_from_points(xyz, labels)
+    assert not [r for r in g.qc.reasons if "outer edge" in r], g.qc.reasons
+    p5 = g.corners_m[4, :2] - np.array(shift_m)
+    assert np.linalg.norm(p5 - truth.corners["P5"][:2]) < 0.15
