@@ -24,6 +24,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from rampgis.models.blocks import conv_block
+
 __all__ = ["DEFAULT_CONFIG", "RampNet", "build_model"]
 
 DEFAULT_CONFIG: dict = {
@@ -39,15 +41,6 @@ DEFAULT_CONFIG: dict = {
 _INPUT_KEYS = ("pixel_size_m", "patch_px", "bands")
 
 
-def _block(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
-    return nn.Sequential(
-        nn.Conv2d(c_in, c_out, 3, stride=stride, padding=1, bias=False),
-        nn.BatchNorm2d(c_out),
-        nn.ReLU(inplace=True),
-        nn.Conv2d(c_out, c_out, 3, padding=1, bias=False),
-        nn.BatchNorm2d(c_out),
-        nn.ReLU(inplace=True),
-    )
 
 
 class RampNet(nn.Module):
@@ -83,12 +76,12 @@ class RampNet(nn.Module):
             )
         self.out_stride = int(out_stride)
         self.down = nn.ModuleList(
-            [_block(in_channels, widths[0])]
-            + [_block(widths[k - 1], widths[k], stride=2) for k in range(1, len(widths))]
+            [conv_block(in_channels, widths[0])]
+            + [conv_block(widths[k - 1], widths[k], stride=2) for k in range(1, len(widths))]
         )
         self.up = nn.ModuleList()
         for k in range(len(widths) - 1, len(widths) - 1 - n_up, -1):
-            self.up.append(_block(widths[k] + widths[k - 1], widths[k - 1]))
+            self.up.append(conv_block(widths[k] + widths[k - 1], widths[k - 1]))
         c = widths[len(widths) - 1 - n_up]
         self.neck = nn.Sequential(nn.Conv2d(c, c, 3, padding=1), nn.ReLU(inplace=True))
         self.mask = nn.Conv2d(c, 1, 1)

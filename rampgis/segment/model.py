@@ -23,6 +23,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from rampgis.models.blocks import conv_block
 from rampgis.segment.labels import RAMP_CODES
 
 __all__ = ["ComponentHead", "RampSegmenter", "build_segmenter", "DEFAULT_CONFIG"]
@@ -32,15 +33,6 @@ DEFAULT_CONFIG: dict = {"in_channels": 3, "base": 16, "head_channels": 16, "stem
                         "input_px": 128, "codes": list(RAMP_CODES)}
 
 
-def _block(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
-    return nn.Sequential(
-        nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False),
-        nn.BatchNorm2d(cout),
-        nn.ReLU(inplace=True),
-        nn.Conv2d(cout, cout, 3, padding=1, bias=False),
-        nn.BatchNorm2d(cout),
-        nn.ReLU(inplace=True),
-    )
 
 
 class ComponentHead(nn.Module):
@@ -86,13 +78,13 @@ class RampSegmenter(nn.Module):
         b = base
         self.codes = [int(c) for c in codes]
         self.input_px = int(input_px)
-        self.stem = _block(in_channels, b, stride=stem_stride)
-        self.down1 = _block(b, 2 * b, stride=2)
-        self.down2 = _block(2 * b, 4 * b, stride=2)
-        self.down3 = _block(4 * b, 8 * b, stride=2)
-        self.up2 = _block(8 * b + 4 * b, 4 * b)
-        self.up1 = _block(4 * b + 2 * b, 2 * b)
-        self.up0 = _block(2 * b + b, 2 * b)
+        self.stem = conv_block(in_channels, b, stride=stem_stride)
+        self.down1 = conv_block(b, 2 * b, stride=2)
+        self.down2 = conv_block(2 * b, 4 * b, stride=2)
+        self.down3 = conv_block(4 * b, 8 * b, stride=2)
+        self.up2 = conv_block(8 * b + 4 * b, 4 * b)
+        self.up1 = conv_block(4 * b + 2 * b, 2 * b)
+        self.up0 = conv_block(2 * b + b, 2 * b)
         self.heads = nn.ModuleList(ComponentHead(2 * b, head_channels) for _ in self.codes)
 
     @staticmethod
