@@ -60,10 +60,10 @@ CROP_MIN_MARGIN_M = 1.5
 
 10 % of a 4 m box is 0.4 m, less than the 49.75 in (1.26 m) landing the form asks for and
 the gutter in front: the landing and gutter searches would run off the crop, and the
-segmenter (trained on crops that hold them) would see a frame it never saw. On held-out
-synthetic scenes (s901, s902; bench/bench_chain.py) the chain detector -> segmenter ->
-measure gave 3 of 9 ramps measured and 1 of 3 statuses right with 10 % alone, and 7 of 9
-measured and 7 of 7 right with at least 1.5 m.
+segmenter (trained on crops that hold them) would see a frame it never saw. On the 31
+ramps detected in held-out synthetic scenes (s901-s906; bench/bench_chain.py) the chain
+detector -> segmenter -> measure gave the truth's status for 14 of 26 measured ramps with
+10 % alone, and for 23 of 28 with at least 1.5 m.
 """
 
 
