@@ -10,7 +10,7 @@ QC pass and status agreement with the designed truth, and counts the dangerous o
 
 Usage::
 
-    python bench/bench_chain.py /work/data/heldout [--detector PATH] [--segmenter PATH]
+    python bench/bench_chain.py data/heldout [--detector PATH] [--segmenter PATH]
 """
 
 from __future__ import annotations

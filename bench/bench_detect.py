@@ -20,7 +20,7 @@ transforms), a mask threshold and a relative (fraction of the peak) level
 Speed: network time per 128-px patch (batch of 8) and end-to-end time per tile (read,
 ground, render, network, merge, decode; the first decoder) on this CPU, one torch thread.
 
-    python bench/bench_detect.py --weights /work/data/weights/detector.pt
+    python bench/bench_detect.py --heldout data/heldout [--weights detector.pt]
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from rampgis.bev.patches import iter_patches
 from rampgis.detect import Detector, detect_patches
 from rampgis.detect.data import DETECT_CODES, ramp_instances
 from rampgis.detect.metrics import box_iou, evaluate_many
-from rampgis.evaluate.splits import real_split
+from rampgis.evaluate.splits import default_real_dir, real_split
 from rampgis.io import read_tile
 
 AP_FLOOR = 0.05
@@ -213,8 +213,10 @@ def bench_speed(det, n: int = 64) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--weights", default="detector")
-    ap.add_argument("--heldout", type=Path, default=Path("/work/data/heldout"))
-    ap.add_argument("--real", type=Path, default=Path("/work/shared/data/real_ramps"))
+    ap.add_argument("--heldout", type=Path, required=True,
+                    help="folder of held-out `rampgis synth` scenes")
+    ap.add_argument("--real", type=Path, default=default_real_dir(),
+                    help="real labeled crops (default: $RAMPGIS_REAL_DATA or ../shared/...)")
     ap.add_argument("--score-threshold", type=float, default=0.3)
     ap.add_argument("--min-points", type=int, default=200)
     ap.add_argument("--decoders", default="mask:1:0.4,centre:1,mask:8:0.4,centre:8",

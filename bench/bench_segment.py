@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from rampgis.evaluate.splits import real_split
+from rampgis.evaluate.splits import default_real_dir, real_split
 from rampgis.segment.evaluate import evaluate_crops, summarize
 from rampgis.segment.infer import load_segmenter
 from rampgis.segment.labels import RAMP_CODES
@@ -29,13 +28,6 @@ PAPER = {120: 0.842, 121: 0.882, 122: 0.880, 123: 0.890, 124: 0.822, 125: 0.822,
          "mean": 0.857}
 NAMES = {120: "center ramp", 121: "warning surface", 122: "left flare", 123: "right flare",
          124: "landing", 125: "gutter", "mean": "mean"}
-
-
-def default_real() -> Path:
-    env = os.environ.get("RAMPGIS_REAL_DATA")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_ramps"
 
 
 def table(title: str, summary: dict) -> str:
@@ -52,9 +44,9 @@ def table(title: str, summary: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--weights", default="segmenter", help="weights file (default: shipped)")
-    ap.add_argument("--heldout", type=Path, default=Path("/work/data/heldout"),
+    ap.add_argument("--heldout", type=Path, required=True,
                     help="folder of held-out `rampgis synth` outputs")
-    ap.add_argument("--real", type=Path, default=default_real(), help="real crops folder")
+    ap.add_argument("--real", type=Path, default=default_real_dir(), help="real crops folder")
     ap.add_argument("--json", type=Path, help="also write the summaries here")
     ap.add_argument("--no-tta", action="store_true", help="no test-time flips / turns")
     ap.add_argument("--flare-sides", action="store_true",

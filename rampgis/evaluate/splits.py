@@ -17,7 +17,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-__all__ = ["is_heldout", "real_split"]
+__all__ = ["default_real_dir", "is_heldout", "real_split"]
 
 
 def _stem(name: str | os.PathLike) -> str:
@@ -35,3 +35,12 @@ def real_split(names: Iterable[str | os.PathLike]) -> tuple[list[str], list[str]
 def is_heldout(name: str | os.PathLike, all_names: Iterable[str | os.PathLike]) -> bool:
     """Whether *name* is in the held-out part of the split of *all_names*."""
     return _stem(name) in real_split(all_names)[1]
+
+
+def default_real_dir() -> Path:
+    """Where the real labeled crops are looked for: ``$RAMPGIS_REAL_DATA`` if set, else
+    ``shared/data/real_ramps`` beside the source checkout (which may not exist)."""
+    env = os.environ.get("RAMPGIS_REAL_DATA")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real_ramps"
