@@ -106,7 +106,7 @@ def crop_file_name(det_id: str) -> str:
 
 
 def _write_crops(path: Path, frame, out_dir: Path, crs) -> None:
-    from rampgis.detect import crop_detection
+    from rampgis.detect import crop_detections
     from rampgis.errors import OutputError
     from rampgis.io import write_tile
 
@@ -114,8 +114,11 @@ def _write_crops(path: Path, frame, out_dir: Path, crs) -> None:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"--crops {out_dir}: cannot create the folder ({exc})") from exc
-    for det_id, geom in zip(frame["det_id"], frame.geometry, strict=True):
-        write_tile(crop_detection(path, geom, crs=crs), out_dir / crop_file_name(det_id))
+    if len(frame) == 0:
+        return
+    crops = crop_detections(path, list(frame.geometry), crs=crs)
+    for det_id, crop in zip(frame["det_id"], crops, strict=True):
+        write_tile(crop, out_dir / crop_file_name(det_id))
 
 
 def _same_crs(a, b) -> bool:

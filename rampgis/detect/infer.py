@@ -31,7 +31,7 @@ from rampgis.detect.decode import boxes_from_centres, boxes_from_mask, pixel_box
 from rampgis.detect.merge import Mosaic, border_taper, nms
 from rampgis.detect.model import RampNet, build_model
 from rampgis.errors import InputDataError
-from rampgis.io import PointTile, read_tile
+from rampgis.io import PointTile, crs_units, file_crs, read_boxes
 
 __all__ = [
     "CROP_GROW_FRACTION",
@@ -39,6 +39,7 @@ __all__ = [
     "DETECTION_COLUMNS",
     "Detector",
     "crop_detection",
+    "crop_detections",
     "detect_patches",
     "detect_tile",
     "detections_frame",
@@ -106,12 +107,24 @@ def crop_detection(
     bounds are used); it grows by *grow* of its extent per side and at least
     *min_margin_m* metres (see :data:`CROP_MIN_MARGIN_M`).
     """
-    from rampgis.io import crs_units, file_crs
+    return crop_detections(path, [box], grow=grow, min_margin_m=min_margin_m, crs=crs)[0]
 
-    bounds = box.bounds if hasattr(box, "bounds") else box
+
+def crop_detections(
+    path: str | os.PathLike,
+    boxes,
+    *,
+    grow: float = CROP_GROW_FRACTION,
+    min_margin_m: float = CROP_MIN_MARGIN_M,
+    crs=None,
+) -> list[PointTile]:
+    """:func:`crop_detection` of several boxes of one file, in one pass over the file."""
     unit_m = crs_units(file_crs(path, crs=crs), warn=False).horizontal_unit_m
-    grown = grow_box(bounds, grow, min_margin=min_margin_m / unit_m)
-    return read_tile(path, crs=crs, bounds=grown)
+    grown = [
+        grow_box(b.bounds if hasattr(b, "bounds") else b, grow, min_margin=min_margin_m / unit_m)
+        for b in boxes
+    ]
+    return read_boxes(path, grown, crs=crs)
 
 
 @dataclass

@@ -32,6 +32,7 @@ __all__ = [
     "DEFAULT_CHUNK_POINTS",
     "file_crs",
     "iter_chunks",
+    "read_boxes",
     "read_header_crs",
     "read_tile",
     "write_tile",
@@ -199,23 +200,50 @@ def read_tile(
     chunk_points
         Points per read.
     """
+    if bounds is not None:
+        return read_boxes(source, [bounds], crs=crs, chunk_points=chunk_points)[0]
     name = _name(source)
-    parts = []
+    return _join(list(iter_chunks(source, crs=crs, chunk_points=chunk_points)), name, "")
+
+
+def read_boxes(
+    source: PathOrFile,
+    boxes,
+    *,
+    crs: str | int | pyproj.CRS | None = None,
+    chunk_points: int = DEFAULT_CHUNK_POINTS,
+) -> list[PointTile]:
+    """The points inside each of several boxes, read in one streaming pass over the file.
+
+    Parameters
+    ----------
+    source
+        Path or binary file object.
+    boxes
+        ``(xmin, ymin, xmax, ymax)`` rows in CRS units (boxes may overlap).
+    crs, chunk_points
+        As in :func:`read_tile`.
+
+    Raises
+    ------
+    LasReadError
+        Also when a box holds no point.
+    """
+    name = _name(source)
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    parts: list[list[PointTile]] = [[] for _ in boxes]
     for tile in iter_chunks(source, crs=crs, chunk_points=chunk_points):
-        if bounds is not None:
-            xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
-            keep = (
-                (xy[:, 0] >= bounds[0])
-                & (xy[:, 1] >= bounds[1])
-                & (xy[:, 0] <= bounds[2])
-                & (xy[:, 1] <= bounds[3])
-            )
-            tile = tile.subset(keep)
-        parts.append(tile)
+        xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+        for k, (xmin, ymin, xmax, ymax) in enumerate(boxes):
+            keep = (xy[:, 0] >= xmin) & (xy[:, 1] >= ymin) & (xy[:, 0] <= xmax) & (xy[:, 1] <= ymax)
+            parts[k].append(tile.subset(keep))
+    return [_join(p, name, " inside the requested bounds") for p in parts]
+
+
+def _join(parts: list[PointTile], name: str, where: str) -> PointTile:
+    """One tile from the chunks of one file (the chunks share origin and CRS)."""
     if not parts or sum(len(p) for p in parts) == 0:
-        raise LasReadError(
-            f"{name}: no points" + (" inside the requested bounds" if bounds else " in the file")
-        )
+        raise LasReadError(f"{name}: no points" + (where or " in the file"))
     first = parts[0]
     inten = None if any(p.intensity is None for p in parts) else np.concatenate(
         [p.intensity for p in parts]

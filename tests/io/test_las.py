@@ -160,3 +160,23 @@ def test_real_crop_reads_in_metres(real_crop_copy):
     assert np.isclose(t.horizontal_unit_m, US_SURVEY_FOOT_M)
     ext = t.xyz_m.max(0) - t.xyz_m.min(0)
     assert 3.0 < ext[0] < 12.0  # ~20 ft crops, in metres
+
+
+def test_read_boxes_is_read_tile_per_box_in_one_pass(tmp_path, rng):
+    from rampgis.io import read_boxes
+
+    xy = rng.uniform(0, 20, (5000, 2))
+    xyz = np.column_stack([xy, rng.normal(0, 1, 5000)])
+    tile = PointTile(xyz_m=xyz, intensity=rng.integers(1, 60000, 5000).astype(np.uint16),
+                     classification=np.full(5000, 2, np.uint8), crs=parse_crs("EPSG:32610"),
+                     origin=np.array([500000.0, 4200000.0, 0.0]))
+    path = tmp_path / "t.laz"
+    write_tile(tile, path)
+    boxes = [(500002.0, 4200002.0, 500008.0, 4200006.0), (500005.0, 4200005.0, 500019.0, 4200019.0)]
+    both = read_boxes(path, boxes, chunk_points=700)
+    for box, got in zip(boxes, both, strict=True):
+        one = read_tile(path, bounds=box)
+        assert np.array_equal(got.xyz_m, one.xyz_m)
+        assert np.array_equal(got.intensity, one.intensity)
+    with pytest.raises(LasReadError, match="inside the requested bounds"):
+        read_boxes(path, [boxes[0], (0.0, 0.0, 1.0, 1.0)])
