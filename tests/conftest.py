@@ -2,24 +2,38 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+import typer
 
-REAL_DIR = Path(
-    os.environ.get(
-        "RAMPGIS_REAL_DATA",
-        Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real_ramps",
-    )
-)
+from rampgis.evaluate.splits import default_real_dir
+
+REAL_DIR = default_real_dir()
 
 
 def real_crop_paths() -> list[Path]:
     """Paths of the real labeled crops, or [] when the folder is absent."""
     return sorted(REAL_DIR.glob("*.las")) if REAL_DIR.is_dir() else []
+
+
+@pytest.fixture
+def cli_app():
+    """``cli_app(register)``: a typer app holding one subcommand module's commands."""
+
+    def make(register) -> typer.Typer:
+        app = typer.Typer()
+
+        @app.callback()
+        def _root() -> None:
+            """Test root (keeps the command a subcommand)."""
+
+        register(app)
+        return app
+
+    return make
 
 
 @pytest.fixture

@@ -13,15 +13,8 @@ runner = CliRunner()
 
 
 @pytest.fixture
-def app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """Test root (keeps rasterize a subcommand)."""
-
-    register(app)
-    return app
+def app(cli_app) -> typer.Typer:
+    return cli_app(register)
 
 
 @pytest.fixture

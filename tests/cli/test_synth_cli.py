@@ -14,15 +14,8 @@ from rampgis.synth.scanner import ScannerConfig
 
 
 @pytest.fixture
-def app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """Test root (keeps synth a subcommand)."""
-
-    register(app)
-    return app
+def app(cli_app) -> typer.Typer:
+    return cli_app(register)
 
 
 runner = CliRunner()

@@ -14,15 +14,8 @@ from rampgis.synth import sample_ramp_crop
 
 
 @pytest.fixture
-def app():
-    a = typer.Typer()
-    register(a)
-
-    @a.callback()
-    def _root() -> None:
-        """Test root."""
-
-    return a
+def app(cli_app) -> typer.Typer:
+    return cli_app(register)
 
 
 @pytest.fixture

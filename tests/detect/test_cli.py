@@ -16,15 +16,8 @@ runner = CliRunner()
 
 
 @pytest.fixture
-def app() -> typer.Typer:
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """Test root (keeps detect a subcommand)."""
-
-    register(app)
-    return app
+def app(cli_app) -> typer.Typer:
+    return cli_app(register)
 
 
 def test_help(app):

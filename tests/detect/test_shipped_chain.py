@@ -10,7 +10,6 @@ from __future__ import annotations
 import geopandas as gpd
 import numpy as np
 import pytest
-import typer
 from typer.testing import CliRunner
 
 from rampgis.cli.detect import register
@@ -43,20 +42,14 @@ def test_shipped_detector_finds_the_ramps(scene):
     assert dets["det_id"].is_unique
 
 
-def test_detect_crops_segment_measure(scene, tmp_path):
+def test_detect_crops_segment_measure(scene, tmp_path, cli_app):
     from rampgis.io import read_tile
     from rampgis.measure.process import process_ramp
     from rampgis.segment.infer import segment_tile
     from rampgis.segment.labels import LabeledRamp
 
     tile, truth = scene
-    app = typer.Typer()
-
-    @app.callback()
-    def _root() -> None:
-        """Test root."""
-
-    register(app)
+    app = cli_app(register)
     out, crops = tmp_path / "det.gpkg", tmp_path / "crops"
     res = CliRunner().invoke(app, ["detect", str(tile), "-o", str(out), "--crops", str(crops),
                                    "--no-progress"])
