@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from rampgis.evaluate.splits import default_real_dir, real_split
+from rampgis.evaluate.splits import default_real_dir, real_split_paths
 from rampgis.segment.evaluate import evaluate_crops, summarize
 from rampgis.segment.infer import load_segmenter
 from rampgis.segment.labels import RAMP_CODES
@@ -61,10 +61,9 @@ def main() -> None:
     if synth:
         out["heldout_synthetic"] = summarize(evaluate_crops(model, synth, **opts))
         print(table("held-out synthetic crops", out["heldout_synthetic"]))
-    reals = sorted(args.real.glob("*.las")) if args.real.is_dir() else []
-    if reals:
-        _, held = real_split(reals)
-        scores = evaluate_crops(model, [p for p in reals if p.stem in set(held)], **opts)
+    _, held = real_split_paths(args.real)
+    if held:
+        scores = evaluate_crops(model, held, **opts)
         out["heldout_real"] = summarize(scores)
         print(table("held-out real crops", out["heldout_real"]))
         print("\nper real crop (point Dice):")

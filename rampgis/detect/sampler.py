@@ -26,7 +26,7 @@ from rampgis.detect.augment import AugmentConfig, PatchSample, PatchSums, cut_pa
 from rampgis.detect.augment import paste as paste_piece
 from rampgis.detect.data import FineRaster, labeled_sources, load_fine, prerender_file
 from rampgis.detect.targets import make_targets
-from rampgis.evaluate.splits import real_split
+from rampgis.evaluate.splits import real_split_paths
 
 __all__ = ["PatchSampler", "SamplerConfig", "Sources", "load_sources"]
 
@@ -85,11 +85,7 @@ def load_sources(
         cache.mkdir(parents=True, exist_ok=True)
     tiles = labeled_sources(data_dirs)
     crops = sorted({c for t in tiles for c in t.parent.glob("crops/*.laz")})
-    real: list[Path] = []
-    if real_dir is not None:
-        all_real = sorted(Path(real_dir).glob("*.las"))
-        train, _ = real_split(all_real)
-        real = [p for p in all_real if p.stem in set(train)]
+    real = real_split_paths(real_dir)[0] if real_dir is not None else []
     src = Sources(files={"tiles": [str(p) for p in tiles], "crops": [str(p) for p in crops],
                          "real": [str(p) for p in real]})
     jobs = [(pool, p) for pool in ("tiles", "crops", "real") for p in src.files[pool]]

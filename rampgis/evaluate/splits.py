@@ -17,7 +17,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-__all__ = ["default_real_dir", "is_heldout", "real_split"]
+__all__ = ["default_real_dir", "is_heldout", "real_split", "real_split_paths"]
 
 
 def _stem(name: str | os.PathLike) -> str:
@@ -30,6 +30,14 @@ def real_split(names: Iterable[str | os.PathLike]) -> tuple[list[str], list[str]
     held = stems[::3]
     train = [s for s in stems if s not in set(held)]
     return train, held
+
+
+def real_split_paths(real_dir: str | os.PathLike) -> tuple[list[Path], list[Path]]:
+    """``(train, heldout)`` paths of the LAS/LAZ crops in *real_dir* (sorted; none if absent)."""
+    folder = Path(real_dir)
+    paths = sorted(folder.glob("*.las")) + sorted(folder.glob("*.laz")) if folder.is_dir() else []
+    train, held = (set(part) for part in real_split(paths))
+    return [p for p in paths if p.stem in train], [p for p in paths if p.stem in held]
 
 
 def is_heldout(name: str | os.PathLike, all_names: Iterable[str | os.PathLike]) -> bool:

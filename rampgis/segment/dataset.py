@@ -40,7 +40,6 @@ __all__ = [
     "CropSource",
     "load_crop",
     "synth_crop_paths",
-    "real_train_paths",
     "analytic_sources",
     "swap_flares",
     "augment_points",
@@ -85,16 +84,6 @@ def synth_crop_paths(dirs: Iterable[str | os.PathLike]) -> list[Path]:
     for d in dirs:
         out.extend(sorted(Path(d).glob("crops/*.laz")))
     return out
-
-
-def real_train_paths(real_dir: str | os.PathLike) -> list[Path]:
-    """The real crops of the *train* part of the fixed split (never the held-out ones)."""
-    from rampgis.evaluate.splits import real_split
-
-    paths = sorted(Path(real_dir).glob("*.las")) + sorted(Path(real_dir).glob("*.laz"))
-    train, _ = real_split(paths)
-    keep = set(train)
-    return [p for p in paths if p.stem in keep]
 
 
 def analytic_sources(n: int, *, seed: int,

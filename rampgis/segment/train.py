@@ -32,13 +32,13 @@ import numpy as np
 import torch
 
 from rampgis.errors import InputDataError
+from rampgis.evaluate.splits import real_split_paths
 from rampgis.segment.dataset import (
     analytic_sources,
     augment_batch,
     build_cache,
     crop_usable,
     load_crop,
-    real_train_paths,
     synth_crop_paths,
 )
 from rampgis.segment.loss import dice_bce_loss
@@ -76,7 +76,7 @@ def _sources(synth_dirs, real_dir, n_analytic, synth_repeats, real_repeats, seed
     repeats += [synth_repeats] * len(synth)
     data["synthetic_crops"] = len(synth)
     if real_dir is not None:
-        real = [load_crop(p) for p in real_train_paths(real_dir)]
+        real = [load_crop(p) for p in real_split_paths(real_dir)[0]]
         sources += real
         repeats += [real_repeats] * len(real)
         data["real_train_crops"] = sorted(s.name for s in real)

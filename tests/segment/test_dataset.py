@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from rampgis.evaluate.splits import real_split_paths
 from rampgis.segment.dataset import (
     CropSource,
     augment_batch,
     augment_points,
     build_cache,
     crop_usable,
-    real_train_paths,
     swap_flares,
 )
 from rampgis.segment.labels import Component
@@ -86,5 +86,5 @@ def test_real_train_paths_never_return_heldout(tmp_path):
     names = [f"crop_{i:02d}.las" for i in range(9)]
     for n in names:
         (tmp_path / n).write_bytes(b"")
-    got = [p.name for p in real_train_paths(tmp_path)]
+    got = [p.name for p in real_split_paths(tmp_path)[0]]
     assert len(got) == 6 and not {"crop_00.las", "crop_03.las", "crop_06.las"} & set(got)
