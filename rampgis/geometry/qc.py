@@ -37,6 +37,7 @@ __all__ = [
     "edge_parallelism",
     "side_parallelism",
     "judge",
+    "rejudge",
 ]
 
 
@@ -58,6 +59,9 @@ class QCResult:
         Angle between the top and bottom edges (NaN when unknown).
     side_parallelism_deg : float
         Angle between the side edges P4-P1 and P3-P2 (NaN when unknown).
+    prior_reasons : list of str
+        The reasons that came before the corner checks (refinement, fits): kept when
+        the corners are judged again (:func:`rejudge`).
     """
 
     passed: bool
@@ -66,6 +70,7 @@ class QCResult:
     corner_angles_deg: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
     edge_parallelism_deg: float = float("nan")
     side_parallelism_deg: float = float("nan")
+    prior_reasons: list[str] = field(default_factory=list)
 
 
 def _plane_basis(normal: np.ndarray) -> np.ndarray:
@@ -227,4 +232,18 @@ def judge(
                    f"(> {params.max_side_parallel_deg:g} deg)")
     return QCResult(passed=not out, reasons=out, density_pts_m2=float(density_pts_m2),
                     corner_angles_deg=angles, edge_parallelism_deg=par,
-                    side_parallelism_deg=side)
+                    side_parallelism_deg=side, prior_reasons=list(reasons or []))
+
+
+def rejudge(
+    qc: QCResult,
+    corners_m: np.ndarray,
+    params: GeometryParams = GeometryParams(),
+    *,
+    extra_reasons: list[str] | None = None,
+    batch_stats: CornerAngleStats | None = None,
+) -> QCResult:
+    """The corner checks run again on new corners (the density and the reasons from
+    before the corner checks are kept; *extra_reasons* are added)."""
+    return judge(corners_m, qc.density_pts_m2, params, batch_stats=batch_stats,
+                 reasons=list(qc.prior_reasons) + list(extra_reasons or []))

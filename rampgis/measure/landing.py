@@ -19,9 +19,21 @@ where the landing runs to the end of the data (the crop ends, or a gap in the po
 L is ``None`` with that reason and the distance it is level for at least (before: that
 distance was reported as the depth, e.g. 79-111 in on 9 of the 13 measured real
 crops, with a note); its J, I and K lines still measure the part in the data.
+
+With labels, the landing also ends where its labeled points (124) end along each J line,
+when that end lies inside the data (:func:`labeled_landing_end`): the annotation
+follows the sidewalk as far as it looks like the landing (a joint, a change of surface
+or of the walk's direction ends it, none of which is a slope break; and joint lines
+across the walk read as slope breaks): the depth is the labeled end where no break was
+found or the break comes first, else the break. On the Woodland ramps with field
+sheets, one landing ran 119 in without a slope break where the inspector taped 83-88 in
+and the labels end at 83-87 in; on another the labels stop at 63 in and the break at
+90-101 in agrees with the tape (96-110 in).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -30,12 +42,14 @@ from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
 from rampgis.measure.params import MeasureParams, surface_params
 from rampgis.measure.profile import Break, Extension, extend_edge
 from rampgis.measure.result import Measurements
-from rampgis.units import m_to_inches
+from rampgis.segment.labels import Component
+from rampgis.units import inches_to_m, m_to_inches
 
 __all__ = [
     "landing_names",
     "runs_past_reason",
     "find_landing",
+    "labeled_landing_end",
     "parallel_lines",
     "landing_reference_lines",
     "measure_landing",
@@ -63,6 +77,49 @@ def find_landing(index: PointIndex, frame: RampFrame, params: MeasureParams) -> 
     """The landing beyond the top edge P1-P2, or ``None`` without points there."""
     return extend_edge(index, frame.corner(1), frame.corner(2), frame.outward_top(), params,
                        min_change=params.landing_slope_break, surface="landing")
+
+
+#: Half-width of the strip around a J line whose labeled points give the landing's end.
+LABEL_STRIP_M = 0.05
+#: A labeled end this close to the end of the data is the crop's end, not the landing's.
+LABEL_END_MARGIN_M = inches_to_m(3.0)
+
+
+def labeled_landing_end(
+    index: PointIndex, labels: np.ndarray, ext: Extension, i: int
+) -> float | None:
+    """Distance (metres, from the top edge) at which the labeled landing ends along the
+    *i*-th J line, or ``None`` when fewer than 10 landing points lie on it or the
+    labels run to the end of the data (within :data:`LABEL_END_MARGIN_M`)."""
+    o, d = ext.origin(i), ext.outward
+    reach = float(np.max(ext.depths_m)) + 3.0
+    near = index.near_segment(o, o + reach * d, LABEL_STRIP_M)
+    rel = index.xyz[near, :2] - o
+    along = rel @ d
+    across = np.abs(rel @ np.array([-d[1], d[0]]))
+    strip = (across <= LABEL_STRIP_M) & (along > 0)
+    land = strip & (labels[near] == int(Component.LANDING))
+    if land.sum() < 10:
+        return None
+    end = float(np.quantile(along[land], 0.99))
+    if float(along[strip].max()) - end < LABEL_END_MARGIN_M:
+        return None
+    return end
+
+
+def _with_labeled_ends(index: PointIndex, labels: np.ndarray | None, ext: Extension
+                       ) -> tuple[Extension, list[bool]]:
+    """The landing whose searches end at the labeled end where no slope break was found
+    or the break comes before it (a joint line in the walk reads as a break)."""
+    if labels is None:
+        return ext, [False] * len(ext.breaks)
+    breaks, used = [], []
+    for i, br in enumerate(ext.breaks):
+        end = labeled_landing_end(index, labels, ext, i)
+        take = end is not None and end > br.start_m and (not br.found or end > br.d_m)
+        breaks.append(dataclasses.replace(br, d_m=end, found=True) if take else br)
+        used.append(bool(take))
+    return dataclasses.replace(ext, breaks=tuple(breaks)), used
 
 
 def parallel_lines(
@@ -112,16 +169,18 @@ def landing_reference_lines(
 
 def measure_landing(
     index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements,
-    sides: tuple[tuple, tuple] | None = None,
+    sides: tuple[tuple, tuple] | None = None, labels: np.ndarray | None = None,
 ) -> Extension | None:
     """Find the landing and measure I, J, K and L into *out* (*sides*: see
-    :func:`landing_reference_lines`)."""
+    :func:`landing_reference_lines`; *labels*: end the landing where its labels end,
+    see :func:`labeled_landing_end`)."""
     landing = find_landing(index, frame, params)
     if landing is None:
         out.missing(landing_names(params),
                     "too few points beyond the top edge P1-P2: the crop does not cover the "
                     "landing")
         return None
+    landing, by_label = _with_labeled_ends(index, labels, landing)
     out.regions["landing"] = landing.quad
     try:
         refs = landing_reference_lines(frame, landing, params, sides)
@@ -136,7 +195,9 @@ def measure_landing(
             continue
         br = landing.breaks[i - 1]
         if br.found:
-            out.measure(index, ref, line_params, slope=name, length=f"L{i}")
+            note = "ends where the labeled landing ends" if by_label[i - 1] else None
+            out.measure(index, ref, line_params, slope=name, length=f"L{i}",
+                        length_note=note)
             continue
         if out.measure(index, ref, line_params, slope=name) is not None:
             out.notes[name] = "measured over the part of the landing in the data"

@@ -114,7 +114,7 @@ def measure_ramp(
     measure_center(index, frame, params, out, sides)
     measure_flares(index, frame, params, out, lab)
     measure_gutter(index, frame, params, out)
-    measure_landing(index, frame, params, out, sides)
+    measure_landing(index, frame, params, out, sides, labels=lab)
     measure_dws(index.xyz, frame, params, out, lab)
     unexplained = [k for k in out.unmeasured() if k not in out.notes]
     if unexplained:  # every module gives a reason; this guards the invariant

@@ -5,18 +5,24 @@ This is what ``rampgis measure`` runs; it is the library call for one ramp crop.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 
+import numpy as np
+
 from rampgis.geometry import GeometryParams, RampGeometry, analyze_ramp
+from rampgis.geometry.consistency import label_consistency
+from rampgis.geometry.qc import rejudge
 from rampgis.measure.measurements import measure_ramp
+from rampgis.measure.outline import Outline, label_outline
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.record import build_record
 from rampgis.measure.result import Measurements
 from rampgis.rules import RuleSet, Verdict, judge, load_rules
 from rampgis.segment.labels import LabeledRamp
 
-__all__ = ["RampResult", "process_ramp"]
+__all__ = ["RampResult", "settle_outline", "process_ramp"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -35,6 +41,30 @@ class RampResult:
     measurements: Measurements | None
     verdict: Verdict
     record: dict
+    outline: Outline | None = None
+
+
+def settle_outline(
+    ramp: LabeledRamp, geom: RampGeometry, params: GeometryParams | None = None,
+    *, outline_from_labels: bool = True,
+) -> tuple[RampGeometry, Outline | None]:
+    """The geometry with P1-P4 on the labeled edges and QC judged again on them.
+
+    With *outline_from_labels* the center ramp's edges move to where its labeled points
+    end (:func:`rampgis.measure.outline.label_outline`); either way the corners are
+    checked against the labels (:func:`rampgis.geometry.consistency.label_consistency`:
+    coverage, purity, width ratio, flares outside, plausible size) and every failure
+    joins ``qc.reasons``.
+    """
+    gp = params or GeometryParams()
+    corners = geom.corners_m
+    outline = None
+    if outline_from_labels and np.isfinite(corners[:4]).all():
+        outline = label_outline(ramp.xyz_m, ramp.labels, corners)
+        corners = outline.corners_m
+    extra = label_consistency(ramp.xyz_m, ramp.labels, corners)
+    qc = rejudge(geom.qc, corners, gp, extra_reasons=extra)
+    return dataclasses.replace(geom, corners_m=corners, qc=qc), outline
 
 
 def process_ramp(
@@ -43,7 +73,8 @@ def process_ramp(
     *,
     params: MeasureParams = MeasureParams(),
     geometry_params: GeometryParams | None = None,
-    refine_edges: bool = True,
+    refine_edges: bool = False,
+    outline_from_labels: bool = True,
 ) -> RampResult:
     """Analyse, measure and judge one labeled ramp.
 
@@ -59,10 +90,18 @@ def process_ramp(
         Re-find the center ramp's side edges on the points before measuring widths
         (:mod:`rampgis.measure.edges`). On by default here, where the corners come from
         :func:`~rampgis.geometry.analyze_ramp`: over 40 synthetic ramps it cut the
-        width errors from 0.61 to 0.36 in (C) and 0.89 to 0.58 in (K), slopes unchanged.
+        width errors from 0.61 to 0.36 in (C) and 0.89 to 0.58 in (K), slopes unchanged;
+        off by default since the outline is settled on the labels (it searches only
+        4 in around the corners' edge).
+    outline_from_labels : bool
+        Settle P1-P4 on the labeled center ramp's edges before QC and measuring
+        (:func:`settle_outline`); ``False`` keeps the geometry's corners (QC still
+        checks them against the labels).
     """
     rs = load_rules(rules) if isinstance(rules, str) else rules
     geom = analyze_ramp(ramp, geometry_params or GeometryParams())
+    geom, outline = settle_outline(ramp, geom, geometry_params,
+                                   outline_from_labels=outline_from_labels)
     meas = None
     if geom.qc.passed:
         meas = measure_ramp(ramp.xyz_m, geom.corners_m, labels=ramp.labels, params=params,
@@ -73,4 +112,4 @@ def process_ramp(
         verdict = judge({}, rs, qc_pass=False, qc_reasons=geom.qc.reasons)
     record = build_record(ramp, geom, meas, verdict)
     return RampResult(ramp=ramp, geometry=geom, measurements=meas, verdict=verdict,
-                      record=record)
+                      record=record, outline=outline)
