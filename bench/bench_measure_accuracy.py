@@ -46,9 +46,11 @@ def true_corners(truth) -> np.ndarray:
 
 
 def geometry_corners(ramp):
+    """Corners as ``process_ramp`` has them: the geometry's, settled on the labels."""
     from rampgis.geometry import analyze_ramp
+    from rampgis.measure.process import settle_outline
 
-    geom = analyze_ramp(ramp)
+    geom, _ = settle_outline(ramp, analyze_ramp(ramp))
     return geom.corners_m, geom.qc.passed, list(geom.qc.reasons)
 
 
@@ -88,9 +90,8 @@ def run(seeds, params, corners_from: str, rules, density: float = 1500.0):
                 _GEOMETRY_CACHE[key] = geometry_corners(ramp)
             corners, qc_pass, reasons = _GEOMETRY_CACHE[key]
         t1 = time.perf_counter()
-        # end to end measures as process_ramp does (side edges re-found on the points)
-        m = measure_ramp(ramp.xyz_m, corners, labels=ramp.labels, params=params,
-                         refine_edges=corners_from != "true")
+        # end to end measures as process_ramp does (outline settled on the labels)
+        m = measure_ramp(ramp.xyz_m, corners, labels=ramp.labels, params=params)
         t2 = time.perf_counter()
         t_geom += t1 - t0
         t_meas += t2 - t1

@@ -61,12 +61,17 @@ EDGE_QUANTILE = 0.02
 #: Fewest labeled points in a strip, and fewest strips for an edge.
 MIN_STRIP_POINTS = 12
 MIN_STRIPS = 3
+#: Reach beyond a strip's edge of the other labels' points that refine it.
+OTHER_REACH_M = 0.25
 #: Strips start this far inside the other two edges (the corners' neighbourhood mixes
 #: components).
 STRIP_INSET = 0.1
 
 _CENTER = (int(Component.CENTER), int(Component.WARNING))
 _EDGES = ("left", "right", "bottom", "top")
+#: Labels whose points bound the center ramp (flares, landing, gutter).
+_NEIGHBOURS = (int(Component.LEFT_FLARE), int(Component.RIGHT_FLARE),
+               int(Component.LANDING), int(Component.GUTTER))
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,7 @@ class Outline:
 
 def edge_line(
     along: np.ndarray, across: np.ndarray, span: tuple[float, float], upper: bool,
+    other_along: np.ndarray | None = None, other_across: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float] | None:
     """Line ``across = c0 + c1 along`` through the edge of a labeled point set.
 
@@ -109,6 +115,13 @@ def edge_line(
         Range of *along* the strips cover.
     upper : bool
         The edge bounds the points from above (``True``) or below in *across*.
+    other_along, other_across : (m,) arrays, optional
+        Points of other labels: where :data:`MIN_STRIP_POINTS` of them lie within
+        :data:`OTHER_REACH_M` beyond a strip's edge, their own edge (estimated the same
+        way from the other side) is averaged in. The label boundary lies between the
+        last point of one label and the first of the next, so each side alone sits
+        inside by part of the point spacing (-0.6 in on the width of synthetic ramps
+        at 1 500 pts/m2); the two biases cancel.
 
     Returns
     -------
@@ -131,10 +144,16 @@ def edge_line(
         s = (along >= a0) & (along < a0 + STRIP_M)
         if s.sum() < MIN_STRIP_POINTS:
             continue
-        q_lo, q_hi = np.quantile(across[s], [EDGE_QUANTILE, 1 - EDGE_QUANTILE])
-        pad = EDGE_QUANTILE / (1 - 2 * EDGE_QUANTILE) * (q_hi - q_lo)
+        edge = _spread_edge(across[s], upper)
+        if other_along is not None:
+            o = other_across[(other_along >= a0) & (other_along < a0 + STRIP_M)]
+            o = o[(o > edge - OTHER_REACH_M) & (o < edge + OTHER_REACH_M)] if upper else \
+                o[(o < edge + OTHER_REACH_M) & (o > edge - OTHER_REACH_M)]
+            o = o[o > np.median(across[s])] if upper else o[o < np.median(across[s])]
+            if len(o) >= MIN_STRIP_POINTS:
+                edge = 0.5 * (edge + _spread_edge(o, not upper))
         centers.append(a0 + 0.5 * STRIP_M)
-        edges.append(q_hi + pad if upper else q_lo - pad)
+        edges.append(edge)
     if len(centers) < MIN_STRIPS:
         return None
     t, e = np.array(centers), np.array(edges)
@@ -145,6 +164,14 @@ def edge_line(
     cov = np.linalg.inv(x.T @ x) * sigma2
     mid = np.array([1.0, 0.5 * (lo + hi)])
     return coef, float(np.sqrt(max(mid @ cov @ mid, 0.0)))
+
+
+def _spread_edge(x: np.ndarray, upper: bool) -> float:
+    """Upper or lower edge of a spread of points: the 2 % / 98 % quantile widened to
+    the edge of a uniform spread."""
+    q_lo, q_hi = np.quantile(x, [EDGE_QUANTILE, 1 - EDGE_QUANTILE])
+    pad = EDGE_QUANTILE / (1 - 2 * EDGE_QUANTILE) * (q_hi - q_lo)
+    return float(q_hi + pad if upper else q_lo - pad)
 
 
 def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) -> Outline:
@@ -171,6 +198,8 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
     edges, ses, notes = {}, {}, {}
     if center.sum() >= MIN_STRIPS * MIN_STRIP_POINTS:
         cu, cv = uv[center, 0], uv[center, 1]
+        other = ~center & np.isin(lab, _NEIGHBOURS)
+        ou, ov = uv[other, 0], uv[other, 1]
         u_lo, u_hi = np.quantile(cu, [EDGE_QUANTILE, 1 - EDGE_QUANTILE])
         v_lo, v_hi = np.quantile(cv, [EDGE_QUANTILE, 1 - EDGE_QUANTILE])
         du, dv = STRIP_INSET * (u_hi - u_lo), STRIP_INSET * (v_hi - v_lo)
@@ -179,11 +208,14 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
             ("right", cv, cu, (v_lo + dv, v_hi - dv), True),
             ("bottom", cu, cv, (u_lo + du, u_hi - du), False),
         ):
-            fit = edge_line(along, across, span, upper)
+            o_al, o_ac = (ov, ou) if name in ("left", "right") else (ou, ov)
+            fit = edge_line(along, across, span, upper, o_al, o_ac)
             if fit is not None:
                 edges[name], ses[name] = fit
         if ramp_only.sum() >= MIN_STRIPS * MIN_STRIP_POINTS:
-            fit = edge_line(uv[ramp_only, 0], uv[ramp_only, 1], (u_lo + du, u_hi - du), True)
+            land = lab == int(Component.LANDING)
+            fit = edge_line(uv[ramp_only, 0], uv[ramp_only, 1], (u_lo + du, u_hi - du), True,
+                            uv[land, 0], uv[land, 1])
             if fit is not None:
                 edges["top"], ses["top"] = fit
     if "left" in edges and "right" in edges:
