@@ -245,5 +245,7 @@ def rejudge(
 ) -> QCResult:
     """The corner checks run again on new corners (the density and the reasons from
     before the corner checks are kept; *extra_reasons* are added)."""
-    return judge(corners_m, qc.density_pts_m2, params, batch_stats=batch_stats,
-                 reasons=list(qc.prior_reasons) + list(extra_reasons or []))
+    out = judge(corners_m, qc.density_pts_m2, params, batch_stats=batch_stats,
+                reasons=list(qc.prior_reasons) + list(extra_reasons or []))
+    out.prior_reasons = list(qc.prior_reasons)  # judging again never stacks the extras
+    return out

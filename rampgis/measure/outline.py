@@ -190,8 +190,8 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
     uv = frame.to_uv(xyz)
     q = frame.to_uv(c[:4, :2])  # P1..P4 in the frame
     corner_lines = {
-        "left": _through(q[3], q[0], 1), "right": _through(q[2], q[1], 1),
-        "bottom": _through(q[3], q[2], 0), "top": _through(q[0], q[1], 0),
+        "left": _through(q[3], q[0], 0), "right": _through(q[2], q[1], 0),
+        "bottom": _through(q[3], q[2], 1), "top": _through(q[0], q[1], 1),
     }
     center = np.isin(lab, _CENTER)
     ramp_only = lab == int(Component.CENTER)
@@ -257,7 +257,8 @@ def _common_direction(edges: dict, span: tuple[float, float]) -> None:
 def _through(p: np.ndarray, q: np.ndarray, across_axis: int) -> np.ndarray:
     """``(c0, c1)`` of the line through *p*, *q* with ``x[across] = c0 + c1 x[along]``."""
     a = 1 - across_axis
-    c1 = (q[across_axis] - p[across_axis]) / max(q[a] - p[a], 1e-9)
+    d = q[a] - p[a]
+    c1 = (q[across_axis] - p[across_axis]) / (d if abs(d) > 1e-9 else 1e-9)
     return np.array([p[across_axis] - c1 * p[a], c1])
 
 
