@@ -49,6 +49,7 @@ from rampgis.evaluate.compare_inputs import (
     match_records,
     normalize_record,
 )
+from rampgis.measure.result import unit_of
 from rampgis.rules import FEATURES, SUBFEATURES, RuleSet, load_rules
 
 __all__ = [
@@ -63,9 +64,6 @@ log.addHandler(logging.NullHandler())
 #: Tolerance margins (percent of a limit) of the paper.
 DEFAULT_MARGINS: tuple[float, ...] = (0.0, 5.0, 10.0)
 
-_DEFAULT_UNIT = {f: "pct" for f in "ABDEFGHIJ"} | {f: "in" for f in "CKLMN"}
-
-
 def unit_of_feature(letter: str, rules: RuleSet | None = None) -> str:
     """``"pct"`` or ``"in"``: from the rule (max = slope, min = length), else the form's.
 
@@ -73,7 +71,7 @@ def unit_of_feature(letter: str, rules: RuleSet | None = None) -> str:
     ('pct', 'in')
     """
     rule = rules.features.get(letter) if rules is not None else None
-    return rule.unit if rule is not None else _DEFAULT_UNIT[letter]
+    return rule.unit if rule is not None else unit_of(letter)
 
 
 def _m(margin: float) -> str:

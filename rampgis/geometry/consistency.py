@@ -42,7 +42,8 @@ from matplotlib.path import Path as _MplPath
 from rampgis.segment.labels import Component
 from rampgis.units import inches_to_m
 
-__all__ = ["ConsistencyLimits", "LIMITS", "label_consistency", "labeled_width_m"]
+__all__ = ["EDGE_QUANTILE", "ConsistencyLimits", "LIMITS", "spread_edge", "label_consistency",
+           "labeled_width_m"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -63,7 +64,9 @@ LIMITS = ConsistencyLimits()
 
 _CENTER = (int(Component.CENTER), int(Component.WARNING))
 _FLARES = {"left": int(Component.LEFT_FLARE), "right": int(Component.RIGHT_FLARE)}
-_EDGE_Q = 0.02
+#: Quantile an edge of a labeled spread is estimated from; the edge of a uniform spread
+#: is ``q_p - p / (1 - 2p) (q_(1-p) - q_p)``.
+EDGE_QUANTILE = 0.02
 
 
 def _inside(quad_xy: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -80,6 +83,19 @@ def _axes(quad: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     return u, v, width, length
 
 
+def spread_edge(x: np.ndarray, upper: bool) -> float:
+    """Upper or lower edge of a spread of points: the 2 % / 98 % quantile widened to
+    the edge of a uniform spread.
+
+    >>> x = np.linspace(0.0, 1.0, 1001)
+    >>> round(spread_edge(x, True), 6), round(spread_edge(x, False), 6)
+    (1.0, 0.0)
+    """
+    q_lo, q_hi = np.quantile(x, [EDGE_QUANTILE, 1 - EDGE_QUANTILE])
+    pad = EDGE_QUANTILE / (1 - 2 * EDGE_QUANTILE) * (q_hi - q_lo)
+    return float(q_hi + pad if upper else q_lo - pad)
+
+
 def labeled_width_m(xy_center: np.ndarray, u_hat: np.ndarray) -> float:
     """Width of the labeled center points across *u_hat*: the 2 % / 98 % quantiles
     widened to the edge of a uniform spread (``NaN`` with fewer than 20 points).
@@ -90,8 +106,8 @@ def labeled_width_m(xy_center: np.ndarray, u_hat: np.ndarray) -> float:
     """
     if len(xy_center) < 20:
         return float("nan")
-    lo, hi = np.quantile(xy_center @ u_hat, [_EDGE_Q, 1 - _EDGE_Q])
-    return float((hi - lo) / (1 - 2 * _EDGE_Q))
+    across = xy_center @ u_hat
+    return spread_edge(across, True) - spread_edge(across, False)
 
 
 def label_consistency(
@@ -131,10 +147,8 @@ def label_consistency(
     if coverage < limits.min_coverage:
         out.append(f"only {coverage:.0%} of the labeled center ramp lies inside the corners "
                    f"(>= {limits.min_coverage:.0%} expected): the corners cut into the ramp")
-    ramp_like = inside & np.isin(lab, _CENTER + tuple(_FLARES.values())
-                                 + (int(Component.LANDING), int(Component.GUTTER)))
     if inside.sum() >= 20:
-        purity = float(center[inside].mean()) if ramp_like.any() else 0.0
+        purity = float(center[inside].mean())
         if purity < limits.min_purity:
             out.append(f"only {purity:.0%} of the points inside the corners are labeled "
                        f"center ramp (>= {limits.min_purity:.0%} expected)")

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from rampgis.geometry.consistency import EDGE_QUANTILE, spread_edge
 from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import NotMeasurable
 from rampgis.segment.labels import Component
@@ -55,9 +56,6 @@ log.addHandler(logging.NullHandler())
 
 #: Width of one strip across an edge.
 STRIP_M = 0.10
-#: Quantile an edge is estimated from; the edge of a uniform spread is
-#: ``q_p - p / (1 - 2p) (q_(1-p) - q_p)``.
-EDGE_QUANTILE = 0.02
 #: Fewest labeled points in a strip, and fewest strips for an edge.
 MIN_STRIP_POINTS = 12
 MIN_STRIPS = 3
@@ -144,14 +142,13 @@ def edge_line(
         s = (along >= a0) & (along < a0 + STRIP_M)
         if s.sum() < MIN_STRIP_POINTS:
             continue
-        edge = _spread_edge(across[s], upper)
+        edge = spread_edge(across[s], upper)
         if other_along is not None:
             o = other_across[(other_along >= a0) & (other_along < a0 + STRIP_M)]
-            o = o[(o > edge - OTHER_REACH_M) & (o < edge + OTHER_REACH_M)] if upper else \
-                o[(o < edge + OTHER_REACH_M) & (o > edge - OTHER_REACH_M)]
+            o = o[np.abs(o - edge) < OTHER_REACH_M]
             o = o[o > np.median(across[s])] if upper else o[o < np.median(across[s])]
             if len(o) >= MIN_STRIP_POINTS:
-                edge = 0.5 * (edge + _spread_edge(o, not upper))
+                edge = 0.5 * (edge + spread_edge(o, not upper))
         centers.append(a0 + 0.5 * STRIP_M)
         edges.append(edge)
     if len(centers) < MIN_STRIPS:
@@ -164,14 +161,6 @@ def edge_line(
     cov = np.linalg.inv(x.T @ x) * sigma2
     mid = np.array([1.0, 0.5 * (lo + hi)])
     return coef, float(np.sqrt(max(mid @ cov @ mid, 0.0)))
-
-
-def _spread_edge(x: np.ndarray, upper: bool) -> float:
-    """Upper or lower edge of a spread of points: the 2 % / 98 % quantile widened to
-    the edge of a uniform spread."""
-    q_lo, q_hi = np.quantile(x, [EDGE_QUANTILE, 1 - EDGE_QUANTILE])
-    pad = EDGE_QUANTILE / (1 - 2 * EDGE_QUANTILE) * (q_hi - q_lo)
-    return float(q_hi + pad if upper else q_lo - pad)
 
 
 def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) -> Outline:
