@@ -12,14 +12,15 @@ what a segmenter learns.
 puts each edge of the center ramp where its labeled points end, robustly: strips of
 10 cm across the edge, in each the 2 % / 98 % quantiles of the center points (center
 ramp and warning surface; the top edge from the center ramp alone) widened to the edge
-of a uniform spread, and a straight line through the strips (their residual scatter
+of a uniform spread and averaged with the same estimate from the neighbouring labels'
+side, and a straight line through the strips (their residual scatter
 gives each edge a standard error). Both sides then take one common direction (the
 center ramp's width is constant by design). The corners are the intersections of the
 four lines.
 
 On the 5 Woodland ramps with a field sheet (human labels) this gave C within
--2.4 .. +0.8 in of the inspector (mean |d| 0.8 in on the 4 measured ramps) where the
-plane-intersection corners erred +3 .. +54 in; see the README's accuracy table.
+-0.94 .. +0.96 in of the inspector (C and K mean |d| 0.73 in on the 4 measured ramps)
+where the plane-intersection corners erred +3 .. +54 in; see the README's accuracy table.
 
 Examples
 --------
