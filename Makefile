@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test install install-test clean
+.PHONY: demo test mutate install install-test clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ demo: install
 test: install-test
 	$(BIN)/ruff check rampgis tests bench
 	$(BIN)/python -m pytest -q -p no:cacheprovider
+
+# mutation testing of the core modules (minutes per module; not part of CI)
+mutate: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[mutate]'
+	$(BIN)/python bench/mutate.py $(MODULES)
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache
