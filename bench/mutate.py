@@ -4,7 +4,7 @@ Each module is mutated in a throw-away copy of the project (the working tree is 
 touched), and each mutant is run against that module's own tests. A mutant *survives*
 when every selected test still passes: either the tests are blind to that change, or the
 change is equivalent (it cannot alter behaviour). Equivalent mutants are excused one by
-one in ``bench/mutation_equivalents.toml`` with a reason; an excuse is pinned to the hash
+one in ``bench/mutation_equivalents/<module>.toml`` with a reason; an excuse is pinned to the hash
 of the function it sits in, so it lapses (and is reported) when that function changes.
 
 Not part of CI (minutes per module). Run it before a release and whenever one of the
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-EXCUSES = ROOT / "bench" / "mutation_equivalents.toml"
+EXCUSES = ROOT / "bench" / "mutation_equivalents"
 
 #: module key -> (source file, pytest selection)
 MODULES: dict[str, tuple[str, list[str]]] = {
@@ -65,12 +65,18 @@ class ModuleResult:
         return self.killed / denom if denom else 1.0
 
 
-def load_excuses(path: Path = EXCUSES) -> dict[str, dict]:
-    """``{mutant name: {"function_hash", "reason"}}`` from the equivalents file."""
-    if not path.exists():
-        return {}
-    data = tomllib.loads(path.read_text())
-    return {e["mutant"]: e for e in data.get("equivalent", [])}
+def load_excuses(folder: Path = EXCUSES) -> dict[str, dict]:
+    """``{mutant name: {"mutant", "function_hash", "reason"}}`` from the equivalents files.
+
+    Each file holds ``[[equivalent]]`` tables; an entry without a reason is refused.
+    """
+    out: dict[str, dict] = {}
+    for path in sorted(folder.glob("*.toml")):
+        for entry in tomllib.loads(path.read_text()).get("equivalent", []):
+            if not str(entry.get("reason", "")).strip():
+                raise ValueError(f"{path}: excuse for {entry.get('mutant')} has no reason")
+            out[entry["mutant"]] = entry
+    return out
 
 
 def _copy_project(dest: Path) -> None:
