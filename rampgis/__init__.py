@@ -1,8 +1,8 @@
 """rampgis: curb ramps from mobile-LiDAR point clouds, measured by form CEM-5773ADE.
 
-The package is a chain of plain functions over plain data; see ``DESIGN`` in the
-README. Importing it has no side effects beyond installing a ``NullHandler`` on the
-package logger.
+The package is a chain of plain functions over plain data; see ``docs/design.md``.
+Importing it has no side effects beyond installing a ``NullHandler`` on the package
+logger.
 """
 
 import logging

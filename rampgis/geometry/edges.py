@@ -1,6 +1,6 @@
 """The ramp's edges in plan view: flare separators and the bottom / top edge lines.
 
-Orientation convention (the ramp frame of DESIGN.md, u along the curb left -> right
+Orientation convention (the ramp frame of docs/design.md, u along the curb left -> right
 seen from the street, v from the curb up to the landing):
 
 * ``left`` and ``right`` separators have their normal along +u: the left flare is on

@@ -1,6 +1,6 @@
 """The ramp frame from the six corners: u along the curb, v up the ramp, edge points.
 
-Corners are the rows P1..P6 of a (6, 3) array in local metres (DESIGN.md): P1 top-left,
+Corners are the rows P1..P6 of a (6, 3) array in local metres (docs/design.md): P1 top-left,
 P2 top-right, P3 bottom-right, P4 bottom-left of the center ramp, P5 / P6 the outer
 corners of the left / right flare. ``u`` runs along the curb left to right as seen from
 the street facing the ramp, ``v`` from the curb to the landing; ``(u, v, z)`` is

@@ -1,4 +1,4 @@
-"""The per-ramp JSON record of ``rampgis measure`` (DESIGN.md, "GeoPackage contract").
+"""The per-ramp JSON record of ``rampgis measure`` (docs/design.md, "GeoPackage contract").
 
 ``{"ramp_id", "status", "qc": {...}, "measurements": {"A1": ...}, "pass": {"A": ...},
 "corners": {"P1": [x, y, z], ...}}`` plus ``rules``, ``source``, ``rampgis_version``,

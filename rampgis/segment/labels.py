@@ -14,7 +14,7 @@ __all__ = ["Component", "RAMP_CODES", "LabeledRamp"]
 
 
 class Component(enum.IntEnum):
-    """LAS classification codes of the ramp components (DESIGN.md)."""
+    """LAS classification codes of the ramp components (docs/design.md)."""
 
     CENTER = 120
     WARNING = 121

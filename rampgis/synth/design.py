@@ -5,7 +5,7 @@ A88A cases A, D, E: a center ramp between two flares) or diagonal ramp (the same
 placed at a curb return), together with the gutter, road and sidewalk around it. All
 lengths are metres and all slopes fractions (rise over horizontal run).
 
-The ramp frame (DESIGN.md): ``origin_xy_m`` is the midpoint of the ramp's bottom edge on
+The ramp frame (docs/design.md): ``origin_xy_m`` is the midpoint of the ramp's bottom edge on
 the curb line, ``u_dir`` runs along the curb left -> right as seen from the street facing
 the ramp, ``v_dir = (-u_y, u_x)`` points away from the street, z is up. A point is
 ``origin + s * u + t * v`` with local coordinates ``(s, t)``.

@@ -1,6 +1,6 @@
 """Designed (true) form values of a synthetic ramp, computed from its design.
 
-:func:`ramp_truth` follows the CEM-5773ADE protocol of DESIGN.md on the analytic
+:func:`ramp_truth` follows the CEM-5773ADE protocol of docs/design.md on the analytic
 surfaces of :class:`~rampgis.synth.ramp_model.RampModel` - never on sampled points:
 
 * corners P1 ... P6 from the design; outline P5-P4-P3-P6-P2-P1;
