@@ -6,6 +6,7 @@
   against batch statistics (3 sigma, :class:`CornerAngleStats`) and, always, against a
   loose absolute range.
 * Parallelism of the top (P1-P2) and bottom (P4-P3) edges.
+* Found corners that do not span a quadrilateral (two of them coincide in plan).
 
 Every failure is a reason string in :class:`QCResult`; none is dropped.
 
@@ -108,8 +109,9 @@ def corner_angles(quad_xy: np.ndarray) -> np.ndarray:
     q = np.asarray(quad_xy, dtype=np.float64)[:4, :2]
     prev, nxt = np.roll(q, 1, axis=0), np.roll(q, -1, axis=0)
     a, b = prev - q, nxt - q
-    cos = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"):  # a zero-length edge: 0 / 0, NaN at its corners
+        cos = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1)
+                                             * np.linalg.norm(b, axis=1))
         return np.round(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), 10)
 
 
@@ -220,6 +222,8 @@ def judge(
         if np.isfinite(a) and abs(a - 90.0) > params.max_corner_angle_dev_deg:
             out.append(f"corner angle at P{k + 1} is {a:.1f} deg, more than "
                        f"{params.max_corner_angle_dev_deg:g} deg from square")
+    if np.isfinite(corners_m[:4, :2]).all() and not np.isfinite(angles).all():
+        out.append("corners P1-P4 do not form a quadrilateral (coincident corners)")
     if batch_stats is not None:
         out += batch_stats.outlier_reasons(angles, params.corner_angle_sigma)
     par = edge_parallelism(corners_m[:4])
