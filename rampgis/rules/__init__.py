@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import enum
 import math
+import numbers
 import re
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -197,7 +198,13 @@ def load_rules(name_or_path: str | Path = "caltrans") -> RuleSet:
 
 
 def _finite(v) -> bool:
-    return v is not None and isinstance(v, (int, float)) and math.isfinite(float(v))
+    return v is not None and isinstance(v, numbers.Real) and math.isfinite(float(v))
+
+
+def _clear(worst: float, rule: FeatureRule, rules: RuleSet) -> bool:
+    """Whether *worst* passes *rule* by more than the margin."""
+    inside = rule.limit - worst if rule.max is not None else worst - rule.limit
+    return inside > rules.margin(rule.feature)
 
 
 def judge(
@@ -249,14 +256,19 @@ def judge(
     for letter, rule in rules.features.items():
         vals = by_feature.get(letter, [])
         finite = [abs(float(x)) if rule.max is not None else float(x) for x in vals if _finite(x)]
-        if not finite or len(finite) < len(vals):
+        worst = (max(finite) if rule.max is not None else min(finite)) if finite else None
+        # A missing sub-measurement leaves a feature unmeasured, except that the values
+        # measured of an optional one are still judged when they fail or are within the
+        # margin: the missing value cannot make the worst one better.
+        if worst is None or (
+            len(finite) < len(vals) and (not rule.optional or _clear(worst, rule, rules))
+        ):
             v.feature_pass[letter] = None
             v.worst[letter] = None
             if not rule.optional:
                 v.unmeasured_features.append(letter)
                 v.reasons.append(f"{letter} not measured")
             continue
-        worst = max(finite) if rule.max is not None else min(finite)
         v.worst[letter] = worst
         ok = worst <= rule.max if rule.max is not None else worst >= rule.min  # type: ignore[operator]
         v.feature_pass[letter] = bool(ok)
