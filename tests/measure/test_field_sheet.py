@@ -1,0 +1,172 @@
+"""Agreement with an inspector's field sheet on the 5 Woodland ramps (``real``).
+
+Each ramp is measured once, with its hand labels, the way ``rampgis measure`` does
+(:func:`rampgis.measure.process.process_ramp`), and every sub-measurement is compared
+with the same one on the sheet (A1 with A1). Measured with the current code on the 4
+ramps that pass QC (differences d = ours - sheet, pp or in):
+
+======  ==  =========  ======    ======  ==  =========  ======
+family  n   mean |d|   max |d|   family  n   mean |d|   max |d|
+======  ==  =========  ======    ======  ==  =========  ======
+A       12  0.44       1.08      H        3  3.38       4.38
+B       12  0.33       1.03      I       12  0.24       0.59
+C       12  0.62       0.96      J       12  0.37       0.95
+D        4  2.12       2.98      K       12  0.85       1.48
+E        3  1.83       4.13      L       12  5.69       21.49
+F        8  0.32       0.89      M        8  1.96       4.20
+G        9  1.37       3.63      N        8  0.86       1.78
+======  ==  =========  ======    ======  ==  =========  ======
+
+C and K together 0.73 in, A and B together 0.38 pp. ``n`` counts the pairs with both
+values (the sheet leaves none blank; H is measured on one ramp, G on three, E on
+three). The bounds sit a little above; the counts may not drop.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rampgis.rules import SUBFEATURES, judge, load_rules
+
+from .test_outline import SPARSE, real_measured_dir
+
+#: Family -> (bound on the mean |d|, bound on the worst |d|, fewest pairs measured).
+BOUNDS = {
+    "A": (0.50, 1.25, 12), "B": (0.40, 1.20, 12), "C": (0.70, 1.10, 12),
+    "D": (2.40, 3.40, 4), "E": (2.10, 4.60, 3), "F": (0.40, 1.00, 8),
+    "G": (1.60, 4.00, 9), "H": (3.80, 4.90, 3), "I": (0.30, 0.70, 12),
+    "J": (0.45, 1.10, 12), "K": (0.95, 1.70, 12), "L": (6.30, 23.0, 12),
+    "M": (2.20, 4.70, 8), "N": (1.00, 2.00, 8),
+}
+#: Families pooled as the form reads them: widths (in), center slopes (pp).
+POOLED = {"CK": 0.80, "AB": 0.45}
+
+#: (ramp, feature) the sheet fails and the measurement passes: all within the rule
+#: set's margin of the limit (the ramp goes to review on them) ...
+MISSED = {
+    ("woodlandADA_r8_Left_GND_16", "C"), ("woodlandADA_r8_Left_GND_16", "K"),
+    ("woodlandADA_r7_Left_GND_36", "C"), ("woodlandADA_r7_Left_GND_36", "K"),
+    ("woodlandADA_r7_Left_GND_36", "M"),
+    # ... but these two, passed clear of the margin: the cross slope B (1.15 %,
+    # sheet 2.18 %) and the gutter slope F (1.56 %, sheet 1.92 %)
+    ("woodlandADA_r7_Left_GND_36", "B"), ("woodlandADA_r7_Left_GND_36", "F"),
+}
+MISSED_CLEAR = {("woodlandADA_r7_Left_GND_36", "B"), ("woodlandADA_r7_Left_GND_36", "F")}
+#: (ramp, feature) the measurement fails and the sheet passes.
+FALSE_ALARMS = {
+    ("woodlandADA_r8_Left_GND_16", "G"), ("woodlandADA_r8_Left_GND_16", "L"),
+    ("woodlandADA_r7_Left_GND_36", "I"), ("woodlandADA_r7_Left_GND_36", "J"),
+    ("woodlandADA_r4_Right_GND_8", "H"),
+}
+#: Ramp statuses of the measurement (the sheet's: review for r8, non_compliant else).
+STATUS = {
+    "woodlandADA_r8_Left_GND_16": "review",
+    "woodlandADA_r7_Left_GND_36": "non_compliant",
+    "woodlandADA_r12_Right_GND_4": "non_compliant",
+    "woodlandADA_r4_Right_GND_8": "non_compliant",
+    SPARSE: "qc_failed",
+}
+
+
+@pytest.fixture(scope="module")
+def sheet():
+    """Ramp name -> (RampResult, the sheet's row as a dict, the sheet's Verdict)."""
+    folder = real_measured_dir()
+    if folder is None:
+        pytest.skip("real_measured/manual_measurements.csv not found")
+    from rampgis.evaluate.compare_inputs import load_field_sheet
+    from rampgis.io import read_tile
+    from rampgis.measure.process import process_ramp
+    from rampgis.segment.labels import LabeledRamp
+
+    rules = load_rules("caltrans")
+    field = load_field_sheet(folder / "manual_measurements.csv")
+    out = {}
+    for name in field.index:
+        path = folder / name
+        ramp = LabeledRamp.from_tile(read_tile(path), ramp_id=Path(name).stem)
+        row = {k: float(v) for k, v in field.loc[name].items() if k in SUBFEATURES}
+        out[Path(name).stem] = (process_ramp(ramp, rules), row, judge(row, rules))
+    assert len(out) == 5
+    return out
+
+
+def differences(sheet, family: str) -> list[float]:
+    """ours - sheet of every sub-measurement of *family* both have, over the ramps."""
+    d = []
+    for res, row, _ in sheet.values():
+        if res.measurements is None:
+            continue
+        for key, value in res.measurements.values.items():
+            if key[0] in family and value is not None and np.isfinite(row.get(key, np.nan)):
+                d.append(value - row[key])
+    return d
+
+
+@pytest.mark.real
+def test_field_ramps_status(sheet):
+    """The statuses of :data:`STATUS`; only the sparse ramp fails QC."""
+    got = {name: res.verdict.status for name, (res, _, _) in sheet.items()}
+    assert got == STATUS
+    for name, (res, _, _) in sheet.items():
+        assert (res.measurements is None) == (name == SPARSE), name
+
+
+@pytest.mark.real
+@pytest.mark.parametrize("family", sorted(BOUNDS))
+def test_agreement_per_family(sheet, family):
+    mean_max, worst_max, n_min = BOUNDS[family]
+    d = np.abs(differences(sheet, family))
+    assert len(d) >= n_min, f"{family}: {len(d)} pairs measured, {n_min} before"
+    assert d.mean() <= mean_max, f"{family}: mean |d| {d.mean():.3f}, |d| {np.round(d, 2)}"
+    assert d.max() <= worst_max, f"{family}: worst |d| {d.max():.2f}, |d| {np.round(d, 2)}"
+
+
+@pytest.mark.real
+@pytest.mark.parametrize("families", sorted(POOLED))
+def test_agreement_pooled(sheet, families):
+    d = np.abs(differences(sheet, families))
+    assert len(d) == 24
+    assert d.mean() <= POOLED[families], f"{families}: mean |d| {d.mean():.3f}"
+
+
+def _disagreements(sheet):
+    """(missed, missed clear of the margin, false alarms): sets of (ramp, feature)."""
+    rules = load_rules("caltrans")
+    missed, clear, alarms = set(), set(), set()
+    for name, (res, _, field) in sheet.items():
+        if res.measurements is None:
+            continue
+        ours = res.verdict
+        for letter in rules.features:
+            mine, theirs = ours.feature_pass.get(letter), field.feature_pass.get(letter)
+            if mine is True and theirs is False:
+                missed.add((name, letter))
+                if letter not in ours.review_features:
+                    clear.add((name, letter))
+            elif mine is False and theirs is True:
+                alarms.add((name, letter))
+    return missed, clear, alarms
+
+
+@pytest.mark.real
+def test_no_new_field_failure_judged_compliant(sheet):
+    """A feature the sheet fails is passed only where it is passed now (:data:`MISSED`,
+    of them clear of the margin only :data:`MISSED_CLEAR`); no ramp the sheet finds
+    non-compliant is called compliant."""
+    missed, clear, _ = _disagreements(sheet)
+    assert missed <= MISSED, sorted(missed - MISSED)
+    assert clear <= MISSED_CLEAR, sorted(clear - MISSED_CLEAR)
+    for name, (res, _, field) in sheet.items():
+        if field.status == "non_compliant":
+            assert res.verdict.status != "compliant", name
+
+
+@pytest.mark.real
+def test_no_new_false_alarm(sheet):
+    """A feature the sheet passes is failed only where it is failed now."""
+    _, _, alarms = _disagreements(sheet)
+    assert alarms <= FALSE_ALARMS, sorted(alarms - FALSE_ALARMS)
