@@ -56,3 +56,54 @@ def tiny_weights(tmp_path_factory, toy_sources):
     train_on_sources(toy_sources, out_path=out, steps=3, batch_size=2, config=TINY_CONFIG,
                      sampler=TINY_SAMPLER, progress=False, checkpoint_every=0)
     return out
+
+
+BRIGHT_CONFIG = {
+    "in_channels": 3,
+    "widths": [1],
+    "out_stride": 1,
+    "pixel_size_m": 0.2,
+    "patch_px": 64,
+    "bands": ["intensity", "height", "density"],
+}
+
+
+def bright_net():
+    """A :class:`~rampgis.detect.model.RampNet` built by hand to fire on bright pixels.
+
+    Every 3x3 convolution passes the intensity band through its centre tap (batch norm at
+    its identity statistics), so the mask logit is ``40 (I - 0.3)`` and the heat logit
+    ``2 I - 3`` of the pixel's own scaled intensity ``I``: a pixel is ramp when
+    ``I > 0.3``, and a box scores ``sigmoid(2 I_max - 3) < 0.3`` (below the peak
+    threshold, so no component is split). Boxes are then the exact pixel extent of the
+    bright patches.
+    """
+    import torch
+
+    from rampgis.detect.model import build_model
+
+    net = build_model(BRIGHT_CONFIG)
+    with torch.no_grad():
+        for p in net.parameters():
+            p.zero_()
+        for m in net.modules():
+            if isinstance(m, torch.nn.Conv2d) and m.kernel_size == (3, 3):
+                m.weight[0, 0, 1, 1] = 1.0
+            elif isinstance(m, torch.nn.BatchNorm2d):
+                m.weight.fill_(1.0)
+        net.mask.weight[0, 0] = 40.0
+        net.mask.bias.fill_(-12.0)
+        net.heat.weight[0, 0] = 2.0
+        net.heat.bias.fill_(-3.0)
+    return net.eval()
+
+
+@pytest.fixture(scope="module")
+def bright_weights(tmp_path_factory):
+    """:func:`bright_net` saved as a detector weights file (with its metadata)."""
+    from rampgis.weights import save_weights
+
+    out = tmp_path_factory.mktemp("weights") / "bright.pt"
+    return save_weights(bright_net().state_dict(), out, kind="detector",
+                        config=BRIGHT_CONFIG, training={"seed": 0, "steps": 0},
+                        metrics={"constructed": True})

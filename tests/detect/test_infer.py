@@ -18,10 +18,18 @@ from rampgis.detect import (
     read_detections,
     write_detections,
 )
+from rampgis.detect.metrics import box_iou
 from rampgis.errors import OutputError
 from rampgis.io import PointTile, write_tile
 
+from .conftest import BRIGHT_CONFIG, bright_net
+
 FT = 0.3048006096012192
+ORIGIN = np.array([6_000_000.0, 2_000_000.0, 0.0])
+
+#: Bright patches of :func:`marked_tile`: local box (metres) and base intensity. Their
+#: edges lie on the 0.2 m pixel lattice that the tile's extent (0..30 m) centres.
+MARKS = (((10.4, 14.0, 14.4, 16.4), 3000), ((20.0, 4.0, 22.0, 8.4), 2200))
 
 
 def street_tile(rng, n=40_000, size_m=30.0) -> PointTile:
@@ -43,29 +51,99 @@ def street_tile(rng, n=40_000, size_m=30.0) -> PointTile:
     )
 
 
+def marked_tile(rng, n=40_000, size_m=30.0) -> PointTile:
+    """A flat street in EPSG:2226 with the bright, raised patches :data:`MARKS`.
+
+    Points closer than 2 cm to a patch edge are dropped (the LAS scale must not move a
+    point across a pixel edge) and two points pin the extent to ``0..size_m`` per axis.
+    """
+    xy = rng.uniform(0, size_m, (n, 2))
+    z = rng.normal(0, 0.01, n)
+    inten = 1000 + rng.integers(0, 200, n)
+    keep = np.ones(n, bool)
+    for (x0, y0, x1, y1), base in MARKS:
+        def within(d, x0=x0, y0=y0, x1=x1, y1=y1):
+            return ((xy[:, 0] > x0 - d) & (xy[:, 0] < x1 + d)
+                    & (xy[:, 1] > y0 - d) & (xy[:, 1] < y1 + d))
+        keep &= within(-0.02) | ~within(0.02)
+        inside = within(0.0)
+        inten[inside] = base + rng.integers(0, 200, int(inside.sum()))
+        z[inside] += 0.1
+    xy, z, inten = xy[keep], z[keep], inten[keep]
+    xy[:2] = [[0.0, 0.0], [size_m, size_m]]
+    return PointTile(
+        xyz_m=np.column_stack([xy, z]),
+        intensity=inten.astype(np.uint16),
+        classification=np.full(len(z), 2, np.uint8),
+        crs=pyproj.CRS("EPSG:2226"),
+        origin=ORIGIN.copy(),
+        horizontal_unit_m=FT,
+        vertical_unit_m=FT,
+        source="street.laz",
+    )
+
+
+def mark_boxes_crs() -> np.ndarray:
+    """The :data:`MARKS` boxes in EPSG:2226 feet."""
+    local = np.array([box for box, _ in MARKS])
+    return np.tile(ORIGIN[:2], 2) + local / FT
+
+
 def test_grow_box_and_errors():
     assert grow_box((0, 0, 10, 20), 0.1) == (-1.0, -2.0, 11.0, 22.0)
     with pytest.raises(ValueError):
         grow_box((1, 0, 0, 1))
 
 
-def test_detect_tile_in_memory_contract(rng, tiny_weights):
-    det = Detector.load(tiny_weights)
-    gdf = detect_tile(street_tile(rng), weights=det, score_threshold=0.0)
+def test_detect_tile_in_memory_contract(rng):
+    det = Detector(bright_net(), dict(BRIGHT_CONFIG))
+    gdf = detect_tile(marked_tile(rng), weights=det, score_threshold=0.0)
     assert list(gdf.columns) == [*DETECTION_COLUMNS, "geometry"]
     assert gdf.crs.to_epsg() == 2226
-    assert (np.diff(gdf["score"].to_numpy()) <= 0).all()
-    if len(gdf):  # boxes lie on the tile (CRS feet, near the origin)
-        b = gdf.total_bounds
-        assert b[0] > 6_000_000 - 50 and b[2] < 6_000_000 + 150
+    # one box per patch, on its pixel-aligned edges, the brighter patch first
+    assert len(gdf) == 2, gdf
+    np.testing.assert_allclose([g.bounds for g in gdf.geometry], mark_boxes_crs(), atol=1e-3)
+    scores = gdf["score"].to_numpy()
+    assert ((scores > 0) & (scores < 1)).all() and scores[0] > scores[1], scores
+    assert list(gdf["det_id"]) == ["street:6000041:2000050", "street:6000069:2000020"]
+    assert (gdf["source"] == "street.laz").all() and gdf["ramp_id"].isna().all()
+    # a threshold between the two scores keeps the brighter box only
+    top = detect_tile(marked_tile(np.random.default_rng(1)), weights=det,
+                      score_threshold=float(scores.mean()))
+    assert len(top) == 1
+    np.testing.assert_allclose(top.total_bounds, mark_boxes_crs()[0], atol=1e-3)
 
 
-def test_detect_tile_from_file_matches_frame_contract(tmp_path, rng, tiny_weights):
+def test_detect_tile_from_file_matches_frame_contract(tmp_path, rng, bright_weights):
+    tile = marked_tile(rng)
     path = tmp_path / "street.laz"
-    write_tile(street_tile(rng), path)
-    gdf = detect_tile(path, weights=tiny_weights, score_threshold=0.0)
+    write_tile(tile, path)
+    gdf = detect_tile(path, weights=bright_weights, score_threshold=0.0)
     assert gdf.crs.to_epsg() == 2226
-    assert set(DETECTION_COLUMNS) <= set(gdf.columns)
+    assert list(gdf.columns) == [*DETECTION_COLUMNS, "geometry"]
+    assert (gdf["source"] == str(path)).all()
+    np.testing.assert_allclose([g.bounds for g in gdf.geometry], mark_boxes_crs(), atol=1e-3)
+    mem = detect_tile(tile, weights=Detector.load(bright_weights), score_threshold=0.0)
+    np.testing.assert_allclose(gdf["score"], mem["score"], rtol=1e-6)
+
+
+def test_shipped_detector_boxes_a_synthetic_ramp():
+    """The shipped detector on one seeded synthetic crop in US feet: one box on the ramp."""
+    from rampgis.synth.crop import sample_ramp_crop
+
+    ramp, truth = sample_ramp_crop(seed=5, density_pts_m2=300.0, margin_m=4.0,
+                                   crs="EPSG:2226", origin=tuple(ORIGIN))
+    gdf = detect_tile(ramp.tile)
+    assert gdf.crs.to_epsg() == 2226
+    want = np.r_[truth.outline_xy.min(axis=0), truth.outline_xy.max(axis=0)]
+    want = np.tile(ORIGIN[:2], 2) + want / FT
+    assert len(gdf) == 1, gdf
+    got = np.array(gdf.geometry.iloc[0].bounds)
+    # measured: IoU 0.81, centre 0.29 m off, score 0.61
+    assert box_iou(got[None], want[None])[0, 0] > 0.7
+    centre_m = np.hypot(*((got[:2] + got[2:]) - (want[:2] + want[2:])) / 2) * FT
+    assert centre_m < 0.4, centre_m
+    assert 0.3 <= gdf["score"].iloc[0] <= 1.0
 
 
 def test_write_detections_gpkg13(tmp_path):

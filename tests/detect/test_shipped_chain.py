@@ -2,7 +2,8 @@
 
 One 60 m tile (seed 7; the models were trained on seeds 101-122) is generated once; the
 shipped detector must find its ramps, and one detection must go through crop ->
-segmenter -> geometry -> verdict without ever calling a violating ramp compliant.
+segmenter -> geometry -> measurements -> verdict, measured close to the scene's analytic
+truth and judged as the truth is.
 """
 
 from __future__ import annotations
@@ -68,7 +69,18 @@ def test_detect_crops_segment_measure(scene, tmp_path, cli_app):
     labeled = segment_tile(crop)
     assert {120, 122, 123} <= set(np.unique(labeled.classification).tolist())
     result = process_ramp(LabeledRamp.from_tile(labeled))
-    status = result.verdict.status
-    assert status in {"compliant", "non_compliant", "review", "qc_failed"}
-    if status == "compliant":
-        assert truth["status"].iloc[j] == "compliant"
+    want = truth.iloc[j]
+    assert result.geometry.qc.passed, result.geometry.qc.reasons
+    assert result.verdict.status == want["status"] == "non_compliant"
+    failed = {k for k, ok in result.verdict.feature_pass.items() if ok is False}
+    assert set(want["failed_features"].split(",")) <= failed, failed
+    got = result.measurements.values
+    # measured |measured - truth| on this ramp: A 0.02, B 0.28, D 0.10, E 0.04, F 0.10,
+    # G 0.03, H 0.06, I 0.17, J 0.11 (%); C 0.45, K 0.34, M 2.33, N 0.14 (in). L is left
+    # out: the segmenter's landing stops about 30 in past the top edge (truth 65.5 in).
+    tol = {"A": 0.4, "B": 0.4, "D": 0.4, "E": 0.4, "F": 0.4, "G": 0.4, "H": 0.4, "I": 0.4,
+           "J": 0.4, "C": 1.0, "K": 1.0, "M": 3.0, "N": 1.0}
+    for name, value in got.items():
+        if name[0] in tol:
+            assert value is not None, name
+            assert abs(value - want[name]) < tol[name[0]], (name, value, want[name])

@@ -50,11 +50,15 @@ def test_plane_corners_accurate_on_synthetic_ramps(accuracy_cases, corners_of):
     assert all(g.qc.passed for g, _ in accuracy_cases), [g.qc.reasons for g, _ in accuracy_cases]
 
 
-def test_paper_corners_remain_selectable(small_ramp, corners_of):
+def test_paper_corners_remain_selectable(small_ramp, small_geometry, corners_of):
     ramp, truth = small_ramp
     g = geometry_from_points(ramp.xyz_m, ramp.labels, GeometryParams(corner_method="paper"))
     err = np.linalg.norm(g.corners_m[:4, :2] - corners_of(truth)[:4, :2], axis=1)
-    assert np.isfinite(err).all() and err.max() < 0.7
+    # measured (seed 2, 600 pts/m2): P1-P4 0.045, 0.292, 0.214, 0.192 m (planes: <= 0.063)
+    assert np.isfinite(err).all() and err.max() < 0.35, err
+    assert err.mean() < 0.22, err
+    # the method is really switched: its corners are not the plane-edge ones
+    assert np.abs(g.corners_m[:4, :2] - small_geometry.corners_m[:4, :2]).max() > 0.05
     with pytest.raises(ValueError, match="corner_method"):
         GeometryParams(corner_method="hull")
 

@@ -92,17 +92,51 @@ def _invoke(args):
             logger.removeHandler(h)
 
 
-def test_cli_writes_component_codes(trained, tmp_path):
-    out, _ = trained
-    ramp, _ = sample_ramp_crop(seed=1, density_pts_m2=300.0)   # a training crop: learned
+def _unlabeled_crop(seed, path):
+    """Write a synthetic crop whose classification is all ground; return its truth labels."""
+    ramp, _ = sample_ramp_crop(seed=seed, density_pts_m2=300.0)
+    truth = ramp.labels.copy()
+    ramp.tile.classification[:] = 2
+    write_tile(ramp.tile, path)
+    return truth
+
+
+#: Point Dice of the shipped segmenter (TTA) on the unlabeled crop of seed 4243, 300 pts/m2.
+CLI_DICE = {120: 0.964, 121: 0.967, 122: 0.923, 123: 0.948, 124: 0.892, 125: 0.911}
+
+
+def test_cli_segments_an_unlabeled_crop(tmp_path):
+    from rampgis.segment.metrics import component_dice
+
     src = tmp_path / "crop.laz"
-    write_tile(ramp.tile, src)
+    truth = _unlabeled_crop(4243, src)
+    assert not np.isin(read_tile(src).classification, RAMP_CODES).any()
+    dst = tmp_path / "labeled.las"
+    res = _invoke(["segment", str(src), "-o", str(dst)])      # the shipped segmenter
+    assert res.exit_code == 0, res.output
+    got = read_tile(dst)
+    assert len(got) == len(truth)
+    np.testing.assert_allclose(got.xyz_m, read_tile(src).xyz_m, atol=1e-3)
+    dice = component_dice(got.classification, truth)
+    for code, want in CLI_DICE.items():
+        assert dice[code] > want - 0.03, (code, dice)
+    center = truth == 120
+    assert np.mean(got.classification[center] == 120) > 0.9, dice
+    off = ~np.isin(got.classification, RAMP_CODES)
+    assert np.all(got.classification[off] == 2)              # ground keeps its code
+    assert "120: " in res.output
+
+
+def test_cli_uses_the_given_weights(trained, tmp_path):
+    out, _ = trained
+    src = tmp_path / "crop.laz"
+    _unlabeled_crop(1, src)                                   # a training crop: learned
     dst = tmp_path / "labeled.las"
     res = _invoke(["segment", str(src), "-o", str(dst), "--weights", str(out)])
     assert res.exit_code == 0, res.output
-    got = read_tile(dst)
-    assert len(got) == len(ramp.tile)
-    assert np.isin(got.classification, RAMP_CODES).any()
+    want = segment_points(read_tile(src), model=load_segmenter(out))
+    assert np.isin(want, RAMP_CODES).any()
+    np.testing.assert_array_equal(read_tile(dst).classification, want)
 
 
 def test_cli_bad_weights_is_a_clear_error(tmp_path):
