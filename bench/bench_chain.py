@@ -26,8 +26,8 @@ from rampgis.detect.infer import CROP_MIN_MARGIN_M, Detector, crop_detection, de
 from rampgis.detect.metrics import box_iou
 from rampgis.errors import RampgisError
 from rampgis.measure.process import process_ramp
+from rampgis.ramp import LabeledRamp
 from rampgis.segment.infer import load_segmenter, segment_tile
-from rampgis.segment.labels import LabeledRamp
 
 
 def _scenes(root: Path) -> list[Path]:

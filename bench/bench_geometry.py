@@ -28,7 +28,7 @@ import numpy as np
 
 from rampgis.geometry import GeometryParams, analyze_ramp
 from rampgis.io import read_tile
-from rampgis.segment.labels import LabeledRamp
+from rampgis.ramp import LabeledRamp
 from rampgis.units import m_to_inches
 
 NAMES = ("P1", "P2", "P3", "P4", "P5", "P6")

@@ -3,8 +3,10 @@
 For each seed: ``sample_ramp_crop`` (realistic density and noise, dome relief, joints,
 curb faces) -> corners (the TRUE corners, and end to end from ``analyze_ramp``) ->
 ``measure_ramp`` -> ``judge``. Prints the mean absolute error per feature against the
-designed truth, the verdict agreement and the count of dangerous verdicts (called
-compliant while the truth violates a limit by more than the rule set's tolerance).
+designed truth, the verdict agreement and two counts of wrong *compliant* verdicts:
+``danger`` (called compliant while the truth violates a limit by more than the rule set's
+tolerance) and ``violating`` (called compliant while the truth violates a limit by any
+amount, however small).
 
 Variants (``--variants``) compare measurement options on the true corners in the same
 process: the paper's neighbourhood / line model / break monitor against the defaults.
@@ -54,15 +56,16 @@ def geometry_corners(ramp):
     return geom.corners_m, geom.qc.passed, list(geom.qc.reasons)
 
 
-def dangerous(verdict, truth, rules) -> bool:
-    """Called compliant while some truth feature is beyond its limit by more than the margin."""
+def dangerous(verdict, truth, rules, *, beyond_margin: bool = True) -> bool:
+    """Called compliant while some truth feature is beyond its limit (by more than the
+    rule set's margin, or with ``beyond_margin=False`` by any amount)."""
     if verdict.status != "compliant":
         return False
     for letter, rule in rules.features.items():
         worst = truth.verdict.worst.get(letter)
         if worst is None:
             continue
-        margin = rules.margin(letter)
+        margin = rules.margin(letter) if beyond_margin else 0.0
         if (rule.max is not None and worst > rule.max + margin) or (
             rule.min is not None and worst < rule.min - margin
         ):
@@ -76,7 +79,7 @@ _GEOMETRY_CACHE: dict[int, tuple] = {}
 def run(seeds, params, corners_from: str, rules, density: float = 1500.0):
     err = {k: [] for k in SUBFEATURES}
     missing = {k: 0 for k in SUBFEATURES}
-    agree = danger = qc_failed = 0
+    agree = danger = violating = qc_failed = 0
     t_meas = t_geom = 0.0
     for seed in seeds:
         ramp, truth = sample_ramp_crop(seed=seed, density_pts_m2=density)
@@ -100,6 +103,7 @@ def run(seeds, params, corners_from: str, rules, density: float = 1500.0):
         qc_failed += v.status == "qc_failed"
         agree += v.status == truth.verdict.status
         danger += dangerous(v, truth, rules)
+        violating += dangerous(v, truth, rules, beyond_margin=False)
         for k in SUBFEATURES:
             tv, mv = truth.values.get(k), m.values.get(k)
             if tv is None:
@@ -109,7 +113,8 @@ def run(seeds, params, corners_from: str, rules, density: float = 1500.0):
             else:
                 err[k].append(abs(mv - tv))
     n = len(seeds)
-    return dict(err=err, missing=missing, agree=agree / n, danger=danger, qc_failed=qc_failed,
+    return dict(err=err, missing=missing, agree=agree / n, danger=danger, violating=violating,
+                qc_failed=qc_failed,
                 t_meas=t_meas / n, t_geom=t_geom / n)
 
 
@@ -127,7 +132,8 @@ def feature_table(results: dict[str, dict]) -> None:
             cells.append(f"{mae:7.3f} p95 {p95:6.2f} m{miss:<3d}")
         unit = "in" if letter in "CKLMN" else "pct"
         print(f"{letter + ' ' + unit:8s} " + " ".join(f"{c:>22s}" for c in cells))
-    for key, fmt in (("agree", "{:22.1%}"), ("danger", "{:22d}"), ("qc_failed", "{:22d}"),
+    for key, fmt in (("agree", "{:22.1%}"), ("danger", "{:22d}"),
+                     ("violating", "{:22d}"), ("qc_failed", "{:22d}"),
                      ("t_meas", "{:21.3f}s")):
         print(f"{key:8s} " + " ".join(fmt.format(results[n][key]) for n in names))
 

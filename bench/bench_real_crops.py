@@ -26,8 +26,8 @@ from rampgis.errors import RampgisError
 from rampgis.io import read_tile
 from rampgis.measure.frame import RampFrame
 from rampgis.measure.process import process_ramp
+from rampgis.ramp import Component, LabeledRamp
 from rampgis.rules import SUBFEATURES, load_rules
-from rampgis.segment.labels import Component, LabeledRamp
 from rampgis.units import m_to_inches
 
 

@@ -20,9 +20,9 @@ import numpy as np
 import torch
 
 from rampgis.evaluate.splits import default_real_dir, real_split_paths
+from rampgis.ramp import RAMP_CODES
 from rampgis.segment.evaluate import evaluate_crops, summarize
 from rampgis.segment.infer import load_segmenter
-from rampgis.segment.labels import RAMP_CODES
 
 PAPER = {120: 0.842, 121: 0.882, 122: 0.880, 123: 0.890, 124: 0.822, 125: 0.822,
          "mean": 0.857}

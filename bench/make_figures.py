@@ -14,7 +14,7 @@ from bench_real_crops import default_folder
 from rampgis.io import read_tile
 from rampgis.measure.plot import plot_ramp
 from rampgis.measure.process import process_ramp
-from rampgis.segment.labels import LabeledRamp
+from rampgis.ramp import LabeledRamp
 
 DEFAULT_CROPS = (
     "ChicoADA145_r1_Right_GND_0",

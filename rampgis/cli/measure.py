@@ -44,8 +44,8 @@ def measure_command(
     """
     from rampgis.io import read_tile
     from rampgis.measure.process import process_ramp
+    from rampgis.ramp import LabeledRamp
     from rampgis.rules import load_rules
-    from rampgis.segment.labels import LabeledRamp
 
     try:
         rule_set = load_rules(rules)

@@ -32,8 +32,8 @@ def segment_command(
     import numpy as np
 
     from rampgis.io import read_tile, write_tile
+    from rampgis.ramp import RAMP_CODES
     from rampgis.segment.infer import load_segmenter, segment_tile
-    from rampgis.segment.labels import RAMP_CODES
 
     try:
         model = load_segmenter(weights)

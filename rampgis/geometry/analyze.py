@@ -30,7 +30,7 @@ from rampgis.geometry.refine import (
     fit_planes,
     refine_components,
 )
-from rampgis.segment.labels import Component, LabeledRamp
+from rampgis.ramp import Component, LabeledRamp
 
 __all__ = ["RampGeometry", "analyze_ramp", "requalify", "geometry_from_points"]
 

@@ -39,7 +39,7 @@ import logging
 import numpy as np
 from matplotlib.path import Path as _MplPath
 
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 from rampgis.units import inches_to_m
 
 __all__ = ["EDGE_QUANTILE", "ConsistencyLimits", "LIMITS", "spread_edge", "label_consistency",

@@ -36,7 +36,7 @@ from rampgis.geometry.lines import Line2D
 from rampgis.geometry.planar import EdgeFit, edge_between, intersection_line
 from rampgis.geometry.planes import Plane, fit_plane_robust
 from rampgis.geometry.sblf import separator_line
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 
 __all__ = ["PlaneOutline", "plane_outline"]
 

@@ -33,7 +33,7 @@ from rampgis.geometry.edges import sblf_kwargs as _sblf_kwargs
 from rampgis.geometry.lines import Line2D
 from rampgis.geometry.params import GeometryParams
 from rampgis.geometry.planes import Plane, batched_normals, fit_plane_robust
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 
 __all__ = [
     "COMPONENT_NAMES",

@@ -22,7 +22,7 @@ from rampgis.measure.frame import RampFrame
 from rampgis.measure.lines import LineFit
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.result import Measurements
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 from rampgis.units import m_to_inches
 
 __all__ = ["DWS_FRACTIONS", "corrected_extent", "inside_center", "measure_dws"]

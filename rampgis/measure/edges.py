@@ -76,7 +76,7 @@ from rampgis.measure.frame import RampFrame, rot90
 from rampgis.measure.lines import PointIndex
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.segments import hinge_fit
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 from rampgis.units import inches_to_m
 
 __all__ = [

@@ -16,7 +16,7 @@ from rampgis.measure.frame import RampFrame
 from rampgis.measure.lines import PointIndex, RefLine
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.result import Measurements
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 
 __all__ = ["MIN_FLARE_M", "flare_reference_lines", "measure_flares"]
 

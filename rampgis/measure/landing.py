@@ -42,7 +42,7 @@ from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
 from rampgis.measure.params import MeasureParams, surface_params
 from rampgis.measure.profile import Break, Extension, extend_edge
 from rampgis.measure.result import Measurements
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 from rampgis.units import inches_to_m, m_to_inches
 
 __all__ = [

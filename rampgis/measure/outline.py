@@ -48,7 +48,7 @@ from scipy.spatial import cKDTree
 from rampgis.geometry.consistency import EDGE_QUANTILE, spread_edge
 from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import NotMeasurable
-from rampgis.segment.labels import Component
+from rampgis.ramp import Component
 
 __all__ = ["STRIP_M", "EDGE_QUANTILE", "Outline", "edge_line", "label_outline"]
 

@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from rampgis.errors import OutputError
 from rampgis.measure.frame import CORNER_NAMES
 from rampgis.measure.result import Measurements, unit_of
-from rampgis.segment.labels import LabeledRamp
+from rampgis.ramp import LabeledRamp
 
 __all__ = ["COMPONENT_COLOURS", "LINE_COLOURS", "plot_ramp"]
 

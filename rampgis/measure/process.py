@@ -19,8 +19,8 @@ from rampgis.measure.outline import Outline, label_outline
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.record import build_record
 from rampgis.measure.result import Measurements
+from rampgis.ramp import LabeledRamp
 from rampgis.rules import RuleSet, Verdict, judge, load_rules
-from rampgis.segment.labels import LabeledRamp
 
 __all__ = ["RampResult", "settle_outline", "process_ramp"]
 

@@ -17,8 +17,8 @@ import numpy as np
 from rampgis import __version__
 from rampgis.measure.frame import CORNER_NAMES
 from rampgis.measure.result import Measurements
+from rampgis.ramp import LabeledRamp
 from rampgis.rules import SUBFEATURES, Verdict
-from rampgis.segment.labels import LabeledRamp
 
 __all__ = ["VALUE_DECIMALS", "COORD_DECIMALS", "json_safe", "build_record"]
 

@@ -33,8 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from rampgis.errors import InputDataError
+from rampgis.ramp import RAMP_CODES, Component
 from rampgis.segment.image import label_mask, ramp_image, reduce_image, reduce_labels
-from rampgis.segment.labels import RAMP_CODES, Component
 
 __all__ = [
     "CropSource",

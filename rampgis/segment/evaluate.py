@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rampgis.ramp import RAMP_CODES
 from rampgis.segment.image import label_mask, ramp_image
 from rampgis.segment.infer import predict_pixel_labels
-from rampgis.segment.labels import RAMP_CODES
 from rampgis.segment.metrics import component_dice, mean_dice
 from rampgis.segment.model import RampSegmenter
 

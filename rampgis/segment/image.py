@@ -50,7 +50,7 @@ from scipy import ndimage
 
 from rampgis.bev.grid import RasterGrid, accumulate
 from rampgis.errors import InputDataError
-from rampgis.segment.labels import RAMP_CODES
+from rampgis.ramp import RAMP_CODES
 
 __all__ = [
     "IMAGE_PX",

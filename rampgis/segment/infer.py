@@ -26,8 +26,8 @@ from torch.nn import functional as F
 
 from rampgis.errors import InputDataError
 from rampgis.io import PointTile
+from rampgis.ramp import RAMP_CODES, Component
 from rampgis.segment.image import RampImage, ramp_image, reduce_image
-from rampgis.segment.labels import RAMP_CODES, Component
 from rampgis.segment.model import RampSegmenter, build_segmenter
 
 __all__ = [

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from rampgis.segment.labels import RAMP_CODES
+from rampgis.ramp import RAMP_CODES
 
 __all__ = ["dice", "component_dice", "mean_dice"]
 

@@ -24,7 +24,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from rampgis.models.blocks import conv_block
-from rampgis.segment.labels import RAMP_CODES
+from rampgis.ramp import RAMP_CODES
 
 __all__ = ["ComponentHead", "RampSegmenter", "build_segmenter", "DEFAULT_CONFIG"]
 

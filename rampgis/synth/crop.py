@@ -19,7 +19,7 @@ import pyproj
 
 from rampgis.errors import InputDataError
 from rampgis.io import PointTile, crs_units, parse_crs
-from rampgis.segment.labels import LabeledRamp
+from rampgis.ramp import LabeledRamp
 from rampgis.synth.design import RampDesign, sample_design
 from rampgis.synth.materials import GROUND, Material, reflectance_of
 from rampgis.synth.ramp_model import RampModel

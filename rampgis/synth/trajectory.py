@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from rampgis.synth.scanner import ScannerConfig
+    from rampgis.synth.scan_config import ScannerConfig
 
 __all__ = [
     "GROUND_THETA_MAX",

@@ -46,8 +46,8 @@ def test_shipped_detector_finds_the_ramps(scene):
 def test_detect_crops_segment_measure(scene, tmp_path, cli_app):
     from rampgis.io import read_tile
     from rampgis.measure.process import process_ramp
+    from rampgis.ramp import LabeledRamp
     from rampgis.segment.infer import segment_tile
-    from rampgis.segment.labels import LabeledRamp
 
     tile, truth = scene
     app = cli_app(register)

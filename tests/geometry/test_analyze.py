@@ -17,7 +17,7 @@ from rampgis.geometry import (
     requalify,
 )
 from rampgis.io import read_tile
-from rampgis.segment.labels import LabeledRamp
+from rampgis.ramp import LabeledRamp
 from rampgis.synth.crop import sample_ramp_crop
 from rampgis.units import m_to_inches
 

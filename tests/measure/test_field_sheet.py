@@ -80,7 +80,7 @@ def sheet():
     from rampgis.evaluate.compare_inputs import load_field_sheet
     from rampgis.io import read_tile
     from rampgis.measure.process import process_ramp
-    from rampgis.segment.labels import LabeledRamp
+    from rampgis.ramp import LabeledRamp
 
     rules = load_rules("caltrans")
     field = load_field_sheet(folder / "manual_measurements.csv")

@@ -410,7 +410,7 @@ def field_results():
         pytest.skip("real_measured/manual_measurements.csv not found")
     from rampgis.evaluate.compare_inputs import load_field_sheet
     from rampgis.io import read_tile
-    from rampgis.segment.labels import LabeledRamp
+    from rampgis.ramp import LabeledRamp
 
     field = load_field_sheet(folder / "manual_measurements.csv")
     out = {}

@@ -26,8 +26,8 @@ from scipy.spatial import ConvexHull
 from rampgis.geometry import GeometryParams
 from rampgis.io import read_tile
 from rampgis.measure.process import process_ramp
+from rampgis.ramp import LabeledRamp
 from rampgis.rules import SUBFEATURES
-from rampgis.segment.labels import LabeledRamp
 
 #: Crops larger than this (bytes) are skipped to keep the test fast.
 MAX_BYTES = 2_100_000

@@ -14,8 +14,8 @@ from rampgis.io.crs import parse_crs
 from rampgis.measure import measure_ramp
 from rampgis.measure.plot import plot_ramp
 from rampgis.measure.record import build_record
+from rampgis.ramp import LabeledRamp
 from rampgis.rules import SUBFEATURES, judge, load_rules
-from rampgis.segment.labels import LabeledRamp
 from rampgis.units import US_SURVEY_FOOT_M
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from rampgis.evaluate.splits import real_split_paths
+from rampgis.ramp import Component
 from rampgis.segment.dataset import (
     CropSource,
     augment_batch,
@@ -13,7 +14,6 @@ from rampgis.segment.dataset import (
     crop_usable,
     swap_flares,
 )
-from rampgis.segment.labels import Component
 
 
 def _source(rng, n=6000):

@@ -11,8 +11,8 @@ import typer
 from typer.testing import CliRunner
 
 from rampgis.io import read_tile, write_tile
+from rampgis.ramp import RAMP_CODES
 from rampgis.segment.infer import UNCLASSIFIED, load_segmenter, segment_points, segment_tile
-from rampgis.segment.labels import RAMP_CODES
 from rampgis.synth import sample_ramp_crop
 
 TINY = {"base": 4, "head_channels": 4, "input_px": 64}

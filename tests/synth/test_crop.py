@@ -9,7 +9,7 @@ import pytest
 import shapely
 
 from rampgis.errors import InputDataError
-from rampgis.segment.labels import RAMP_CODES
+from rampgis.ramp import RAMP_CODES
 from rampgis.synth.crop import sample_ramp_crop
 from rampgis.synth.design import sample_design
 from rampgis.synth.ramp_model import RampModel

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from rampgis.io import read_tile
-from rampgis.segment.labels import LabeledRamp
+from rampgis.ramp import LabeledRamp
 from rampgis.synth.generate import CROP_MIN_EDGE_M, crop_box_m, generate_scene
 from rampgis.synth.scanner import ScannerConfig
 from rampgis.synth.surfaces import build_street_scene
