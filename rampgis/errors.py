@@ -21,6 +21,8 @@ __all__ = [
     "RuleSetError",
     "WeightsError",
     "OutputError",
+    "GeoPackageError",
+    "RunMismatchError",
 ]
 
 
@@ -70,3 +72,11 @@ class RuleSetError(RampgisError, ValueError):
 
 class WeightsError(RampgisError, ValueError):
     """A model weights file is missing, altered (hash mismatch) or of the wrong kind."""
+
+
+class GeoPackageError(RampgisIOError):
+    """A file is not a GeoPackage, is corrupt, or lacks a layer or field of the contract."""
+
+
+class RunMismatchError(OutputError, ValueError):
+    """An existing output was written by a run with other rules, weights or CRS."""
