@@ -25,6 +25,7 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.measure",
     "rampgis.cli.train",
     "rampgis.cli.compare",
+    "rampgis.cli.assess",
 )
 
 app = typer.Typer(
