@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -55,13 +56,13 @@ def sums_add_at(grid: RasterGrid, x, y, inten, h):
 
 def sums_loop(grid: RasterGrid, x, y, inten, h):
     """Baseline: a per-point Python loop."""
-    t = grid.transform
+    t = grid.transform  # the same pixel arithmetic as RasterGrid.map_to_pixel
     count = np.zeros(grid.shape, np.int64)
     si = np.zeros(grid.shape)
     sh = np.zeros(grid.shape)
     for xi, yi, ii, hi in zip(x.tolist(), y.tolist(), inten.tolist(), h.tolist(), strict=True):
-        c = int((xi - t.c) // t.a)
-        r = int((yi - t.f) // t.e)
+        c = math.floor((xi - t.c) / t.a)
+        r = math.floor((yi - t.f) / t.e)
         if 0 <= r < grid.height and 0 <= c < grid.width:
             count[r, c] += 1
             si[r, c] += ii
