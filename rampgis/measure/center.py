@@ -10,9 +10,20 @@ With ``params.along_frame`` each line passes through the midpoint of its two
 fraction points but runs exactly along v (A) or u (B) of the ramp frame, between the
 edges: for a rectangular ramp the same line, and for imperfect corners one that
 cannot pick up the running slope in a cross slope.
+
+Standard errors: a slope's is its line fit's (:attr:`rampgis.measure.lines.LineFit.slope_se`);
+a width's comes from the two side edges it ends on (*edge_se_m*: each edge's standard
+error across itself, metres), combined in quadrature. The side edges are parallel
+(:mod:`rampgis.measure.outline`, :func:`rampgis.measure.edges.parallel_sides`), so the
+width is the same all along them and the uncertainty of their common direction cancels
+in it; only their offsets count. Corners given without standard errors (hand-picked, or
+plane intersections) give widths without one: the width's uncertainty is then that of
+the corners, which this module does not know.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import PointIndex, RefLine
@@ -50,10 +61,16 @@ def center_reference_lines(
 def measure_center(
     index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements,
     sides: tuple[tuple, tuple] | None = None,
+    edge_se_m: Mapping[str, float | None] | None = None,
 ) -> None:
-    """Measure A, B and C into *out* (*sides*: see :func:`center_reference_lines`)."""
+    """Measure A, B and C into *out* (*sides*: see :func:`center_reference_lines`;
+    *edge_se_m*: ``"left"`` / ``"right"`` side edges' standard errors in metres, see
+    the module docstring)."""
+    se = edge_se_m or {}
+    ends = (se.get("left"), se.get("right"))
     for name, ref in center_reference_lines(frame, params, sides).items():
         if name[0] == "A":
             out.measure(index, ref, params, slope=name)
         else:
-            out.measure(index, ref, params, slope=name, length="C" + name[1:])
+            out.measure(index, ref, params, slope=name, length="C" + name[1:],
+                        end_se_m=ends)

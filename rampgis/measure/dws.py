@@ -8,6 +8,12 @@ surface and the extent rests on many points. The extent of ``n`` points
 spread uniformly over a length ``L`` falls short of ``L`` by ``2 L / (n + 1)`` on average,
 so the band's extent is scaled by ``(n + 1) / (n - 1)`` (the unbiased estimate).
 
+Standard error: that of the corrected extent of ``n`` uniform samples,
+``L sqrt(2 / ((n - 1)(n + 2)))`` (:func:`extent_se`), with ``L`` the extent itself. It
+is the sampling error of where the outermost labeled points fall, the only randomness
+of this estimate when the labels follow the surface's edge; a label edge drawn off the
+surface's edge is not in it.
+
 Examples
 --------
 >>> round(corrected_extent(np.linspace(0.1, 0.9, 9)), 3)
@@ -25,7 +31,7 @@ from rampgis.measure.result import Measurements
 from rampgis.ramp import Component
 from rampgis.units import m_to_inches
 
-__all__ = ["DWS_FRACTIONS", "corrected_extent", "inside_center", "measure_dws"]
+__all__ = ["DWS_FRACTIONS", "corrected_extent", "extent_se", "inside_center", "measure_dws"]
 
 #: Positions of the M and N lines across the warning surface.
 DWS_FRACTIONS: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
@@ -37,6 +43,21 @@ def corrected_extent(values: np.ndarray) -> float:
     v = np.asarray(values, dtype=np.float64)
     n = len(v)
     return float((v.max() - v.min()) * (n + 1) / (n - 1))
+
+
+def extent_se(extent_m: float, n: int) -> float | None:
+    """Standard error of :func:`corrected_extent` for *n* uniform samples over *extent_m*.
+
+    The range ``R`` of ``n`` uniform samples over ``L`` has variance
+    ``2 (n - 1) L^2 / ((n + 1)^2 (n + 2))``; scaled by ``(n + 1) / (n - 1)`` that is
+    ``2 L^2 / ((n - 1)(n + 2))``. ``None`` for fewer than 3 samples.
+
+    >>> round(extent_se(1.0, 99), 5)
+    0.01421
+    """
+    if n < 3:
+        return None
+    return float(extent_m * np.sqrt(2.0 / ((n - 1) * (n + 2))))
 
 
 def inside_center(frame: RampFrame, xy: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
@@ -96,4 +117,5 @@ def measure_dws(
             ends = np.column_stack([ends_xy, z])
             fit = LineFit(ends_m=ends, slope=0.0, length_m=extent, n_points=len(band), n_iter=0,
                           half_width_m=half)
-            out.put(name, m_to_inches(extent), fit)
+            se = extent_se(extent, len(band))
+            out.put(name, m_to_inches(extent), fit, se=None if se is None else m_to_inches(se))

@@ -145,6 +145,12 @@ class SideEdge:
         (bottom, top); zeros when not refined.
     reason : str
         Why the corners' edge was kept (empty when refined).
+    se_m : float or None
+        Standard error of the refined edge's offset at the middle of the edge (metres,
+        from the stations' weighted line fit, scaled up by their scatter where that
+        exceeds their own standard errors); ``None`` when not refined. The module
+        docstring says why it can be too small: the stations' errors from the residual
+        curvature are.
     """
 
     point: np.ndarray
@@ -153,6 +159,7 @@ class SideEdge:
     n_stations: int = 0
     shift_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     reason: str = ""
+    se_m: float | None = None
 
     @property
     def line(self) -> tuple[np.ndarray, np.ndarray]:
@@ -302,8 +309,10 @@ def side_edge(
                                    f"{z_shift.max():.1f} standard errors)")
     log.debug("%s edge: %d stations, shift %s mm", side, int(kept.sum()),
               np.round(1000 * shift, 1).tolist())
+    mid = np.array([1.0, 0.5 * length])
     return SideEdge(point=a + coef[0] * n, direction=d / np.hypot(*d), refined=True,
-                    n_stations=int(kept.sum()), shift_m=shift)
+                    n_stations=int(kept.sum()), shift_m=shift,
+                    se_m=float(np.sqrt(max(mid @ cov @ mid, 0.0))))
 
 
 def _kept(edge: SideEdge, reason: str) -> SideEdge:

@@ -6,6 +6,12 @@ curb, as far as P5 (P6) reaches along it (``params.along_frame``), or straight t
 pointing up the flare would add the running slope to the flare slope. Only the points
 on the flare's side of the line are used (the other side is gutter, a different surface), and, when
 labels are given, only the flare's own points (122 left, 123 right) if enough carry them.
+
+Standard error: the line fit's (:attr:`rampgis.measure.lines.LineFit.slope_se`). The
+outer corners P5 / P6 come from the geometry stage without an uncertainty, so the
+line's direction error is not in it; end to end on synthetic ramps (outline settled
+on the labels) 78-80 % of D and E lay within 2 SE of the truth, against 92-95 % on the
+true corners.
 """
 
 from __future__ import annotations

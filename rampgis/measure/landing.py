@@ -29,19 +29,32 @@ found or the break comes first, else the break. On the Woodland ramps with field
 sheets, one landing ran 119 in without a slope break where the inspector taped 83-88 in
 and the labels end at 83-87 in; on another the labels stop at 63 in and the break at
 90-101 in agrees with the tape (96-110 in).
+
+Standard errors: the slopes' are their line fits'; a width K's comes from the two side
+edges it ends on, as for C (:mod:`rampgis.measure.center`: parallel sides, so only their
+offsets count). A depth L's combines the top edge's at the J line's position (its
+offset's standard error and, away from its middle, its direction's) with that of where
+the landing ends: for a labeled end, the standard error of the sample quantile that
+places it (:func:`labeled_end_se`); for a slope break, that of the knot of a
+continuous two-piece line fitted to the profile's points around it
+(:func:`break_se`). A depth whose landing starts past the top edge (the ramp still
+rises there) has none: that start is a boundary between profile pieces placed
+without an uncertainty.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 
 import numpy as np
 
 from rampgis.measure.frame import RampFrame, intersect
-from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
+from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine, rejection_factor
 from rampgis.measure.params import MeasureParams, surface_params
-from rampgis.measure.profile import Break, Extension, extend_edge
+from rampgis.measure.profile import Break, Extension, extend_edge, height_profile
 from rampgis.measure.result import Measurements
+from rampgis.measure.segments import hinge_fit
 from rampgis.ramp import Component
 from rampgis.units import inches_to_m, m_to_inches
 
@@ -50,6 +63,8 @@ __all__ = [
     "runs_past_reason",
     "find_landing",
     "labeled_landing_end",
+    "labeled_end_se",
+    "break_se",
     "parallel_lines",
     "landing_reference_lines",
     "measure_landing",
@@ -85,12 +100,31 @@ LABEL_STRIP_M = 0.05
 LABEL_END_MARGIN_M = inches_to_m(3.0)
 
 
-def labeled_landing_end(
+#: Quantile of the labeled landing points along a J line taken as the landing's end.
+LABEL_END_QUANTILE = 0.99
+
+
+def labeled_end_se(along_m: np.ndarray, q: float = LABEL_END_QUANTILE) -> float:
+    """Standard error (metres) of the *q* quantile of points spread evenly along a line.
+
+    The sample quantile of ``n`` points has standard error ``sqrt(q (1 - q) / n) / f``
+    with ``f`` the density at it; for an even spread from the first point over the
+    extent ``(end - first) / q`` (the quantile's own estimate) ``f`` is one over that
+    extent.
+
+    >>> round(labeled_end_se(np.linspace(0.0, 1.0, 101)), 4)
+    0.0099
+    """
+    a = np.asarray(along_m, dtype=np.float64)
+    end = float(np.quantile(a, q))
+    extent = (end - float(a.min())) / q
+    return float(extent * np.sqrt(q * (1.0 - q) / len(a)))
+
+
+def _labeled_end(
     index: PointIndex, labels: np.ndarray, ext: Extension, i: int
-) -> float | None:
-    """Distance (metres, from the top edge) at which the labeled landing ends along the
-    *i*-th J line, or ``None`` when fewer than 10 landing points lie on it or the
-    labels run to the end of the data (within :data:`LABEL_END_MARGIN_M`)."""
+) -> tuple[float, float] | None:
+    """``(end, its standard error)`` of :func:`labeled_landing_end`, metres."""
     o, d = ext.origin(i), ext.outward
     reach = float(np.max(ext.depths_m)) + 3.0
     near = index.near_segment(o, o + reach * d, LABEL_STRIP_M)
@@ -101,25 +135,94 @@ def labeled_landing_end(
     land = strip & (labels[near] == int(Component.LANDING))
     if land.sum() < 10:
         return None
-    end = float(np.quantile(along[land], 0.99))
+    end = float(np.quantile(along[land], LABEL_END_QUANTILE))
     if float(along[strip].max()) - end < LABEL_END_MARGIN_M:
         return None
-    return end
+    return end, labeled_end_se(along[land])
+
+
+def labeled_landing_end(
+    index: PointIndex, labels: np.ndarray, ext: Extension, i: int
+) -> float | None:
+    """Distance (metres, from the top edge) at which the labeled landing ends along the
+    *i*-th J line, or ``None`` when fewer than 10 landing points lie on it or the
+    labels run to the end of the data (within :data:`LABEL_END_MARGIN_M`)."""
+    got = _labeled_end(index, labels, ext, i)
+    return None if got is None else got[0]
+
+
+#: Reach of the profile points around a slope break that place its knot.
+BREAK_WINDOW_M = 1.0
+#: Step of the finite difference of the residual sum over the knot.
+_KNOT_H_M = 0.005
+
+
+def break_se(index: PointIndex, ext: Extension, i: int, params: MeasureParams
+             ) -> float | None:
+    """Standard error (metres) of where the *i*-th search of *ext* breaks.
+
+    The points of the search's corridor within :data:`BREAK_WINDOW_M` of the break
+    (not before the surface's start) are fitted with a continuous two-piece line with
+    its knot at the break (:func:`rampgis.measure.segments.hinge_fit`; points more
+    than ``reject_m`` off are dropped and the fit repeated); the knot's standard error
+    is ``sqrt(2 sigma^2 / S'')``, ``S''`` the curvature of the residual sum of squares
+    over the knot position (the profile likelihood's), scaled by
+    :func:`rampgis.measure.lines.rejection_factor`. ``None`` where the break was not
+    found, too few points lie on either side, or the residual sum has no minimum
+    there (a step rather than a fold: its position is not a knot's).
+    """
+    br = ext.breaks[i]
+    if not br.found:
+        return None
+    prof = height_profile(index, ext.origin(i), ext.outward, params)
+    k = float(br.d_m)
+    sel = (prof.d >= max(br.start_m, k - BREAK_WINDOW_M)) & (prof.d <= k + BREAK_WINDOW_M)
+    d, z, lat = prof.d[sel], prof.z[sel], prof.lat[sel]
+    for _ in range(2):
+        if min(int((d < k).sum()), int((d >= k).sum())) < params.min_points:
+            return None
+        _, coef, _ = hinge_fit(d, z, np.array([k]), lat)
+        res = z - (coef[0] + coef[1] * d + coef[2] * np.maximum(0.0, d - k) + coef[3] * lat)
+        keep = np.abs(res) <= params.reject_m
+        if keep.all():
+            break
+        d, z, lat = d[keep], z[keep], lat[keep]
+    h = _KNOT_H_M
+    s_m, s_0, s_p = (hinge_fit(d, z, np.array([x]), lat)[2] for x in (k - h, k, k + h))
+    curv = (s_m - 2 * s_0 + s_p) / h**2
+    n = len(d)
+    if not curv > 0 or n <= 4:
+        return None
+    sigma2 = s_0 / (n - 4)
+    res = z - (coef[0] + coef[1] * d + coef[2] * np.maximum(0.0, d - k) + coef[3] * lat)
+    return float(np.sqrt(2.0 * sigma2 / curv) * rejection_factor(res, params.reject_m))
 
 
 def _with_labeled_ends(index: PointIndex, labels: np.ndarray | None, ext: Extension
-                       ) -> tuple[Extension, list[bool]]:
+                       ) -> tuple[Extension, list[float | None]]:
     """The landing whose searches end at the labeled end where no slope break was found
-    or the break comes before it (a joint line in the walk reads as a break)."""
+    or the break comes before it (a joint line in the walk reads as a break), and per
+    search the standard error of the labeled end taken (``None`` where none was)."""
     if labels is None:
-        return ext, [False] * len(ext.breaks)
+        return ext, [None] * len(ext.breaks)
     breaks, used = [], []
     for i, br in enumerate(ext.breaks):
-        end = labeled_landing_end(index, labels, ext, i)
+        got = _labeled_end(index, labels, ext, i)
+        end = None if got is None else got[0]
         take = end is not None and end > br.start_m and (not br.found or end > br.d_m)
         breaks.append(dataclasses.replace(br, d_m=end, found=True) if take else br)
-        used.append(bool(take))
+        used.append(got[1] if take else None)
     return dataclasses.replace(ext, breaks=tuple(breaks)), used
+
+
+def _edge_se_at(edge_se_m: Mapping[str, float | None], turn_se: Mapping[str, float | None],
+                name: str, offset_m: float) -> float | None:
+    """Standard error across edge *name* at *offset_m* from its middle (metres)."""
+    se = edge_se_m.get(name)
+    if se is None:
+        return None
+    turn = turn_se.get(name)
+    return float(np.hypot(se, offset_m * turn)) if turn is not None else None
 
 
 def parallel_lines(
@@ -170,10 +273,17 @@ def landing_reference_lines(
 def measure_landing(
     index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements,
     sides: tuple[tuple, tuple] | None = None, labels: np.ndarray | None = None,
+    edge_se_m: Mapping[str, float | None] | None = None,
+    edge_turn_se: Mapping[str, float | None] | None = None,
 ) -> Extension | None:
     """Find the landing and measure I, J, K and L into *out* (*sides*: see
     :func:`landing_reference_lines`; *labels*: end the landing where its labels end,
-    see :func:`labeled_landing_end`)."""
+    see :func:`labeled_landing_end`; *edge_se_m*, *edge_turn_se*: standard errors of
+    the edges' offsets at their middles (metres) and of their directions (metres per
+    metre) by name, ``"left"``, ``"right"``, ``"top"``; see the module docstring)."""
+    se_m, turn = edge_se_m or {}, edge_turn_se or {}
+    sides_se = (se_m.get("left"), se_m.get("right"))
+    top_len = float(np.hypot(*(frame.xy(2) - frame.xy(1))))
     landing = find_landing(index, frame, params)
     if landing is None:
         out.missing(landing_names(params),
@@ -191,13 +301,20 @@ def measure_landing(
     for name, ref in refs.items():
         i = int(name[1:])
         if name[0] == "I":
-            out.measure(index, ref, line_params, slope=name, length=f"K{i}")
+            out.measure(index, ref, line_params, slope=name, length=f"K{i}",
+                        end_se_m=sides_se)
             continue
         br = landing.breaks[i - 1]
         if br.found:
-            note = "ends where the labeled landing ends" if by_label[i - 1] else None
+            label_se = by_label[i - 1]
+            note = "ends where the labeled landing ends" if label_se is not None else None
+            start_se = (None if br.start_m != 0.0 else _edge_se_at(
+                se_m, turn, "top", (params.fractions[i - 1] - 0.5) * top_len))
+            end_se = label_se
+            if end_se is None and start_se is not None:
+                end_se = break_se(index, landing, i - 1, params)
             out.measure(index, ref, line_params, slope=name, length=f"L{i}",
-                        length_note=note)
+                        length_note=note, end_se_m=(start_se, end_se))
             continue
         if out.measure(index, ref, line_params, slope=name) is not None:
             out.notes[name] = "measured over the part of the landing in the data"

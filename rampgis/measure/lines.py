@@ -24,6 +24,7 @@ A plane rising 5 % along x, sampled on a grid:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +42,7 @@ __all__ = [
     "straightedge_gap",
     "select_neighbourhood",
     "refine_line",
+    "rejection_factor",
 ]
 
 #: Farthest a "nearest points" neighbourhood may reach sideways from its line (metres).
@@ -143,6 +145,14 @@ class LineFit:
         Fit-and-drop rounds.
     half_width_m : float
         Sideways reach of the neighbourhood.
+    slope_se : float or None
+        Standard error of *slope* (fraction) from the fit's residual scatter and the
+        spread of the kept points along the line (least squares covariance; for the
+        ``"plane"`` model with the tilt across the strip as a second regressor).
+        ``None`` where the fit gives none (fewer points than coefficients plus one,
+        or a line built without a fit). It is the noise of the fit alone: a surface
+        that is not straight along the line shows as scatter, but the position of the
+        line (the corners it is built from) is not in it.
     """
 
     ends_m: np.ndarray
@@ -151,6 +161,7 @@ class LineFit:
     n_points: int
     n_iter: int
     half_width_m: float
+    slope_se: float | None = None
 
 
 def fit_line_3d(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -273,6 +284,133 @@ def _fit_strip_plane(t: np.ndarray, lat: np.ndarray, z: np.ndarray) -> np.ndarra
     return np.linalg.lstsq(a, z, rcond=None)[0]
 
 
+#: Contiguous blocks along a line for the cluster-robust slope standard error.
+SE_BLOCKS = 8
+
+
+def _truncated_ratio(k: float) -> float:
+    """``g(k) = 2 k phi(k) / (2 Phi(k) - 1)``: a standard normal truncated to
+    ``|r| <= k`` has variance ``1 - g(k)``, and the cut takes ``g(k)`` off the kept
+    points' ``E[psi']`` (see :func:`rejection_factor`)."""
+    kept = math.erf(k / math.sqrt(2.0))
+    return 2.0 * k * math.exp(-0.5 * k * k) / math.sqrt(2.0 * math.pi) / kept
+
+
+def rejection_factor(res: np.ndarray, reject_m: float) -> float:
+    """How much more a fit that drops residuals beyond *reject_m* scatters than its kept
+    residuals tell.
+
+    Refitting until no point beyond ``c = reject_m`` is left makes the fit an
+    M-estimate with ``psi(r) = r`` for ``|r| <= c`` and 0 beyond; its variance is that
+    of a least squares fit on the kept points divided by ``kappa^2``, ``kappa =
+    E[psi'] / P(|r| <= c) = 1 - 2 k phi(k) / (2 Phi(k) - 1)`` with ``k = c / sigma``
+    (Huber, *Robust Statistics*, ch. 3 and 7). For Gaussian noise the kept residuals'
+    scatter ``s`` fixes ``k`` (``s^2 / sigma^2 = 1 - 2 k phi(k) / (2 Phi(k) - 1)``), so
+    the factor ``1 / kappa`` comes from the kept residuals alone; points beyond ``c``
+    (joints, a curb face) do not enter it. At 3 mm noise and the 1/4 in cut (k = 2.1)
+    it is 1.23; it tends to 1 where the cut is far out in the noise.
+
+    >>> rng = np.random.default_rng(0)
+    >>> r = rng.normal(0, 0.003, 200000)
+    >>> round(rejection_factor(r[np.abs(r) <= 0.00635], 0.00635), 2)
+    1.23
+    """
+    r = np.asarray(res, dtype=np.float64)
+    if len(r) < 3 or not reject_m > 0:
+        return 1.0
+    ratio = float(np.mean(r * r)) / reject_m**2  # s^2 / c^2 = (1 - g(k)) / k^2
+    if not ratio > 0:
+        return 1.0
+
+    def excess(k: float) -> float:
+        return (1.0 - _truncated_ratio(k)) / k**2 - ratio
+
+    lo, hi = 0.05, 20.0
+    if excess(hi) > 0:  # the cut lies far out in the noise: nothing is lost
+        return 1.0
+    if excess(lo) < 0:  # kept residuals as wide as a uniform spread over +-c: the cut
+        hi = lo  # lies deep in the noise, the fit is barely determined
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if excess(mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+    kappa = 1.0 - _truncated_ratio(0.5 * (lo + hi))
+    return float(1.0 / max(kappa, 0.05))
+
+
+def _slope_se(x: np.ndarray, res: np.ndarray, t: np.ndarray, dof: int,
+              reject_m: float) -> float | None:
+    """Standard error of the coefficient in column 1 of the least squares fit *x*.
+
+    The larger of the classical ``sigma^2 (X^T X)^-1`` and a cluster-robust (sandwich)
+    estimate over :data:`SE_BLOCKS` contiguous blocks along *t*: residuals that are
+    not independent along the line (a warp, the domes of a warning surface, a joint)
+    move the slope more than white noise of the same scatter would, and the classical
+    estimate alone then comes out too small. Both are scaled by
+    :func:`rejection_factor` for the points dropped beyond *reject_m*.
+    """
+    n = len(res)
+    if dof < 1:
+        return None
+    try:
+        xtx_inv = np.linalg.inv(x.T @ x)
+    except np.linalg.LinAlgError:
+        return None
+    sigma2 = float(res @ res) / dof
+    var = float(xtx_inv[1, 1]) * sigma2
+    order = np.argsort(t, kind="stable")
+    blocks = np.array_split(order, min(SE_BLOCKS, n))
+    g = len(blocks)
+    if g >= 2:
+        meat = np.zeros((x.shape[1], x.shape[1]))
+        for b in blocks:
+            sc = x[b].T @ res[b]
+            meat += np.outer(sc, sc)
+        robust = (xtx_inv @ meat @ xtx_inv)[1, 1] * g / (g - 1) * (n - 1) / max(dof, 1)
+        var = max(var, float(robust))
+    if not (np.isfinite(var) and var >= 0):
+        return None
+    return float(np.sqrt(var) * rejection_factor(res, reject_m))
+
+
+def _plane_slope_se(t: np.ndarray, lat: np.ndarray, z: np.ndarray,
+                    coef: np.ndarray, reject_m: float) -> float | None:
+    """Standard error of the slope ``s`` of :func:`_fit_strip_plane` on the kept points
+    (:func:`_slope_se`; ``lat`` is left out of the design where it has no spread, as
+    in the fit)."""
+    cols = [np.ones_like(t), t - t.mean()]
+    if np.std(lat) >= 1e-3:
+        cols.append(lat - lat.mean())
+    x = np.column_stack(cols)
+    res = z - (coef[0] + coef[1] * t + coef[2] * lat)
+    return _slope_se(x, res, t, len(t) - x.shape[1], reject_m)
+
+
+def _svd_slope_se(pts: np.ndarray, c: np.ndarray, d: np.ndarray,
+                  reject_m: float) -> float | None:
+    """Standard error of the slope of a free 3-D line (:func:`fit_line_3d`).
+
+    The straightedge gaps of the kept points give the height scatter about the line
+    (a gap is the height offset times the cosine of the slope), the horizontal
+    positions along the line their spread: ``sigma_z / sqrt(S_tt)`` with ``n - 2``
+    degrees of freedom, scaled by :func:`rejection_factor` for the points dropped.
+    """
+    n = len(pts)
+    hxy = float(np.hypot(d[0], d[1]))
+    if n <= 2 or hxy < 1e-6:
+        return None
+    h = d[:2] / hxy
+    t = (pts[:, :2] - c[:2]) @ h
+    s_tt = float(np.sum((t - t.mean()) ** 2))
+    if not s_tt > 0:
+        return None
+    gap = straightedge_gap(pts, c, d)
+    sigma_z2 = float(gap @ gap) / (n - 2) * (1.0 + (d[2] / hxy) ** 2)
+    return float(np.sqrt(sigma_z2 / s_tt) * rejection_factor(gap, reject_m))
+
+
 def _refine_plane(
     pts: np.ndarray, a: np.ndarray, e: np.ndarray, usable_m: float, params: MeasureParams
 ):
@@ -297,7 +435,8 @@ def _refine_plane(
     _check_cover(t[keep], usable_m)
     centre = np.array([a[0], a[1], coef[0]])
     direction = np.array([e[0], e[1], coef[1]])
-    return centre, direction / np.linalg.norm(direction), int(keep.sum()), n_iter
+    se = _plane_slope_se(t[keep], lat[keep], z[keep], coef, params.reject_m)
+    return centre, direction / np.linalg.norm(direction), int(keep.sum()), n_iter, se
 
 
 def _check_cover(t_kept: np.ndarray, usable_m: float) -> None:
@@ -321,7 +460,7 @@ def _refine_svd(pts: np.ndarray, params: MeasureParams):
         _check_left(int(keep.sum()), params)
         pts = pts[keep]
     c, d = fit_line_3d(pts)
-    return c, d, len(pts), n_iter
+    return c, d, len(pts), n_iter, _svd_slope_se(pts, c, d, params.reject_m)
 
 
 def _check_left(n_left: int, params: MeasureParams) -> None:
@@ -359,9 +498,9 @@ def refine_line(index: PointIndex, ref: RefLine, params: MeasureParams) -> LineF
     e = (np.asarray(ref.end, float) - a) / ref.length_m
     if params.line_fit == "plane":
         usable = ref.length_m - 2 * params.end_trim_m
-        c, d, n_used, n_iter = _refine_plane(pts, a, e, usable, params)
+        c, d, n_used, n_iter, slope_se = _refine_plane(pts, a, e, usable, params)
     else:
-        c, d, n_used, n_iter = _refine_svd(pts, params)
+        c, d, n_used, n_iter, slope_se = _refine_svd(pts, params)
     hxy = float(np.hypot(d[0], d[1]))
     if hxy < 1e-6:
         raise NotMeasurable("the fitted line is vertical")
@@ -376,4 +515,5 @@ def refine_line(index: PointIndex, ref: RefLine, params: MeasureParams) -> LineF
         n_points=n_used,
         n_iter=n_iter,
         half_width_m=reach,
+        slope_se=slope_se,
     )

@@ -89,6 +89,9 @@ class Outline:
         (bottom, top) in the input corners' frame (relative to the input P4).
     edge_se_m : dict
         Edge name -> standard error of the edge's position at its middle (metres).
+    edge_turn_se : dict
+        Edge name -> standard error of its direction ``c1`` (metres across per metre
+        along); for the sides that of their common direction.
     notes : dict
         Edge name -> why it was kept from the input corners.
     """
@@ -97,6 +100,7 @@ class Outline:
     moved: bool
     edges: dict = field(default_factory=dict)
     edge_se_m: dict = field(default_factory=dict)
+    edge_turn_se: dict = field(default_factory=dict)
     notes: dict = field(default_factory=dict)
 
 
@@ -133,6 +137,15 @@ def edge_line(
     >>> bool(abs(coef[0] - 1.2) < 0.01), bool(abs(coef[1]) < 0.01), se < 0.005
     (True, True, True)
     """
+    fit = _edge_fit(along, across, span, upper, other_along, other_across)
+    return None if fit is None else (fit[0], fit[1])
+
+
+def _edge_fit(
+    along: np.ndarray, across: np.ndarray, span: tuple[float, float], upper: bool,
+    other_along: np.ndarray | None = None, other_across: np.ndarray | None = None,
+) -> tuple[np.ndarray, float, float] | None:
+    """:func:`edge_line` with the standard error of the direction ``c1`` as well."""
     lo, hi = span
     n = int(np.floor((hi - lo) / STRIP_M))
     if n < 1:
@@ -161,7 +174,8 @@ def edge_line(
     sigma2 = float(r @ r) / max(len(t) - 2, 1)
     cov = np.linalg.inv(x.T @ x) * sigma2
     mid = np.array([1.0, 0.5 * (lo + hi)])
-    return coef, float(np.sqrt(max(mid @ cov @ mid, 0.0)))
+    return (coef, float(np.sqrt(max(mid @ cov @ mid, 0.0))),
+            float(np.sqrt(max(cov[1, 1], 0.0))))
 
 
 def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) -> Outline:
@@ -185,7 +199,7 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
     }
     center = np.isin(lab, _CENTER)
     ramp_only = lab == int(Component.CENTER)
-    edges, ses, notes = {}, {}, {}
+    edges, ses, turns, notes = {}, {}, {}, {}
     if center.sum() >= MIN_STRIPS * MIN_STRIP_POINTS:
         cu, cv = uv[center, 0], uv[center, 1]
         other = ~center & np.isin(lab, _NEIGHBOURS)
@@ -199,17 +213,19 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
             ("bottom", cu, cv, (u_lo + du, u_hi - du), False),
         ):
             o_al, o_ac = (ov, ou) if name in ("left", "right") else (ou, ov)
-            fit = edge_line(along, across, span, upper, o_al, o_ac)
+            fit = _edge_fit(along, across, span, upper, o_al, o_ac)
             if fit is not None:
-                edges[name], ses[name] = fit
+                edges[name], ses[name], turns[name] = fit
         if ramp_only.sum() >= MIN_STRIPS * MIN_STRIP_POINTS:
             land = lab == int(Component.LANDING)
-            fit = edge_line(uv[ramp_only, 0], uv[ramp_only, 1], (u_lo + du, u_hi - du), True,
+            fit = _edge_fit(uv[ramp_only, 0], uv[ramp_only, 1], (u_lo + du, u_hi - du), True,
                             uv[land, 0], uv[land, 1])
             if fit is not None:
-                edges["top"], ses["top"] = fit
+                edges["top"], ses["top"], turns["top"] = fit
     if "left" in edges and "right" in edges:
         _common_direction(edges, (v_lo + dv, v_hi - dv))
+        common = 0.5 * float(np.hypot(turns["left"], turns["right"]))
+        turns["left"] = turns["right"] = common
     for name in _EDGES:
         if name not in edges:
             notes[name] = "the labels do not show this edge: the geometry's edge is kept"
@@ -229,7 +245,8 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
     out[:4, :2] = xy
     out[:4, 2] = z
     log.debug("outline from labels: %s; kept: %s", sorted(edges), sorted(notes))
-    return Outline(corners_m=out, moved=bool(edges), edges=edges, edge_se_m=ses, notes=notes)
+    return Outline(corners_m=out, moved=bool(edges), edges=edges, edge_se_m=ses,
+                   edge_turn_se=turns, notes=notes)
 
 
 def _common_direction(edges: dict, span: tuple[float, float]) -> None:

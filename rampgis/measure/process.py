@@ -93,6 +93,10 @@ def process_ramp(
         width errors from 0.61 to 0.36 in (C) and 0.89 to 0.58 in (K), slopes unchanged;
         off by default since the outline is settled on the labels (it searches only
         4 in around the corners' edge).
+
+        The verdict uses the measurements' standard errors (a passing value within two
+        of its limit is ``review``, :func:`rampgis.rules.judge`); the widths and depths
+        get theirs from the settled outline's edges.
     outline_from_labels : bool
         Settle P1-P4 on the labeled center ramp's edges before QC and measuring
         (:func:`settle_outline`); ``False`` keeps the geometry's corners (QC still
@@ -104,9 +108,13 @@ def process_ramp(
                                    outline_from_labels=outline_from_labels)
     meas = None
     if geom.qc.passed:
-        meas = measure_ramp(ramp.xyz_m, geom.corners_m, labels=ramp.labels, params=params,
-                            refine_edges=refine_edges)
-        verdict = judge(meas.values, rs, qc_pass=True, lower_bounds=meas.lower_bounds)
+        meas = measure_ramp(
+            ramp.xyz_m, geom.corners_m, labels=ramp.labels, params=params,
+            refine_edges=refine_edges,
+            edge_se_m=outline.edge_se_m if outline is not None else None,
+            edge_turn_se=outline.edge_turn_se if outline is not None else None)
+        verdict = judge(meas.values, rs, qc_pass=True, lower_bounds=meas.lower_bounds,
+                        standard_errors=meas.standard_errors)
     else:
         log.info("%s: not measured, QC failed: %s", ramp.source, "; ".join(geom.qc.reasons))
         verdict = judge({}, rs, qc_pass=False, qc_reasons=geom.qc.reasons)

@@ -2,8 +2,9 @@
 
 ``{"ramp_id", "status", "qc": {...}, "measurements": {"A1": ...}, "pass": {"A": ...},
 "corners": {"P1": [x, y, z], ...}}`` plus ``rules``, ``source``, ``rampgis_version``,
-``units``, ``crs``, the verdict's reasons, the notes on unmeasured values and the
-measurement lines. Coordinates are in the input CRS (the tile's units), values in percent
+``units``, ``crs``, the verdict's reasons, the notes on unmeasured values, the
+measurement lines and ``standard_errors`` (per value, its unit; ``null`` where not
+measured or not known). Coordinates are in the input CRS (the tile's units), values in percent
 and inches. The record is strict JSON: no NaN or infinity (``null`` instead).
 """
 
@@ -20,10 +21,12 @@ from rampgis.measure.result import Measurements
 from rampgis.ramp import LabeledRamp
 from rampgis.rules import SUBFEATURES, Verdict
 
-__all__ = ["VALUE_DECIMALS", "COORD_DECIMALS", "json_safe", "build_record"]
+__all__ = ["VALUE_DECIMALS", "SE_DECIMALS", "COORD_DECIMALS", "json_safe", "build_record"]
 
-#: Decimals kept for form values (percent, inches) and for coordinates (CRS units).
+#: Decimals kept for form values (percent, inches), their standard errors, and for
+#: coordinates (CRS units).
 VALUE_DECIMALS = 3
+SE_DECIMALS = 4
 COORD_DECIMALS = 4
 
 
@@ -100,8 +103,11 @@ def build_record(
         notes = {k: reason for k in SUBFEATURES}
         lines = {}
         bounds = {}
+        ses = {k: None for k in SUBFEATURES}
     else:
         values = {k: _round(measurements.values.get(k), VALUE_DECIMALS) for k in SUBFEATURES}
+        ses = {k: _round(measurements.standard_errors.get(k), SE_DECIMALS)
+               for k in SUBFEATURES}
         notes = dict(measurements.notes)
         bounds = {k: _round(v, VALUE_DECIMALS) for k, v in measurements.lower_bounds.items()}
         lines = {k: _to_crs(ramp, v) for k, v in measurements.lines.items()}
@@ -115,6 +121,7 @@ def build_record(
         "status": verdict.status,
         "qc": qc_rec,
         "measurements": values,
+        "standard_errors": ses,
         "pass": dict(verdict.feature_pass),
         "corners": corners,
         "rules": verdict.rules,

@@ -2,7 +2,9 @@
 
 Values are in the form's units (percent for slopes, inches for lengths); lines are
 (2, 3) arrays of local metres. Every value that could not be measured is ``None`` and has
-a reason in ``notes``; no number is ever invented.
+a reason in ``notes``; no number is ever invented. Each value has a standard error in
+the same unit where the method gives one (``None`` where it does not): the modules pass
+fractions and metres, converted here once, as the values are.
 """
 
 from __future__ import annotations
@@ -12,11 +14,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rampgis.measure.lines import LineFit, NotMeasurable, PointIndex, RefLine, refine_line
+from rampgis.measure.lines import (
+    _MIN_SIN,
+    LineFit,
+    NotMeasurable,
+    PointIndex,
+    RefLine,
+    refine_line,
+)
 from rampgis.measure.params import MeasureParams
 from rampgis.units import m_to_inches, slope_to_pct
 
-__all__ = ["SLOPE_FEATURES", "LENGTH_FEATURES", "Measurements", "unit_of"]
+__all__ = ["SLOPE_FEATURES", "LENGTH_FEATURES", "Measurements", "unit_of", "length_se_m"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -33,6 +42,51 @@ def unit_of(name: str) -> str:
     ('pct', 'in')
     """
     return "pct" if name[0] in SLOPE_FEATURES else "in"
+
+
+def _bound_sin(fit: LineFit, bound) -> float:
+    """|sine| of the angle between the fitted line in plan and a bound line (1 without
+    a bound, or where the end was taken as a perpendicular foot instead)."""
+    if bound is None:
+        return 1.0
+    h = fit.ends_m[1, :2] - fit.ends_m[0, :2]
+    g = np.asarray(bound[1], dtype=np.float64)
+    nh, ng = float(np.hypot(*h)), float(np.hypot(*g))
+    if nh == 0 or ng == 0:
+        return 1.0
+    sin = abs(h[0] * g[1] - h[1] * g[0]) / (nh * ng)
+    return sin if sin >= _MIN_SIN else 1.0
+
+
+def length_se_m(
+    fit: LineFit, ref: RefLine, end_se_m: tuple[float | None, float | None] | None
+) -> float | None:
+    """Standard error (metres) of the length of *fit* from the SEs of its two ends.
+
+    ``end_se_m`` gives, per end, the standard error of the line it ends on (*ref*'s
+    ``start_bound`` / ``end_bound``) across that line, or, for an end without a bound,
+    of the end's position along the measured line. An end on a bound moves along the
+    measured line by the bound's shift over the sine of the angle between them; the two
+    ends are independent estimates and combine in quadrature; the 3-D length scales the
+    plan one by ``length / plan length`` (the slope's own uncertainty changes that
+    factor by far less than a thousandth and is left out). ``None`` when either end
+    has none.
+
+    >>> import numpy as np
+    >>> fit = LineFit(np.array([[0.0, 0, 0], [1.2, 0, 0]]), 0.0, 1.2, 100, 1, 0.05)
+    >>> ref = RefLine((0, 0), (1.2, 0), start_bound=((0, 0), (0, 1)))
+    >>> round(length_se_m(fit, ref, (0.003, 0.004)), 6)
+    0.005
+    >>> length_se_m(fit, ref, (0.003, None)) is None
+    True
+    """
+    if end_se_m is None or any(s is None or not np.isfinite(s) for s in end_se_m):
+        return None
+    s0 = float(end_se_m[0]) / _bound_sin(fit, ref.start_bound)
+    s1 = float(end_se_m[1]) / _bound_sin(fit, ref.end_bound)
+    plan = float(np.hypot(*(fit.ends_m[1, :2] - fit.ends_m[0, :2])))
+    scale = fit.length_m / plan if plan > 0 else 1.0
+    return float(np.hypot(s0, s1) * scale)
 
 
 @dataclass
@@ -55,6 +109,10 @@ class Measurements:
         For a length that is ``None`` because its end is not in the data (a landing that
         runs past the crop), the length the data does show, in inches: the true value is
         at least this. :func:`rampgis.rules.judge` uses it only to pass a minimum.
+    standard_errors : dict of str to float or None
+        Standard error of each value in its unit (percent, inches); ``None`` where the
+        value is not measured or its method gives no standard error (the measuring
+        modules say why in their docstrings).
     """
 
     values: dict[str, float | None] = field(default_factory=dict)
@@ -63,22 +121,28 @@ class Measurements:
     notes: dict[str, str] = field(default_factory=dict)
     regions: dict[str, np.ndarray] = field(default_factory=dict)
     lower_bounds: dict[str, float] = field(default_factory=dict)
+    standard_errors: dict[str, float | None] = field(default_factory=dict)
 
     @classmethod
     def empty(cls, names) -> Measurements:
         """Measurements with every name present and ``None``."""
-        return cls(values={n: None for n in names})
+        return cls(values={n: None for n in names}, standard_errors={n: None for n in names})
 
     def missing(self, names, reason: str) -> None:
         """Mark *names* not measurable for *reason* (keeps values already measured)."""
         for n in names:
             if self.values.get(n) is None:
                 self.values[n] = None
+                self.standard_errors[n] = None
                 self.notes.setdefault(n, reason)
 
-    def put(self, name: str, value: float, fit: LineFit, note: str | None = None) -> None:
-        """Store one measured value with its line."""
+    def put(self, name: str, value: float, fit: LineFit, note: str | None = None,
+            se: float | None = None) -> None:
+        """Store one measured value with its line and its standard error *se* (form
+        units, ``None`` when not known)."""
         self.values[name] = float(value)
+        self.standard_errors[name] = (
+            float(se) if se is not None and np.isfinite(se) else None)
         self.lines[name] = np.asarray(fit.ends_m, dtype=np.float64).copy()
         self.n_points[name] = int(fit.n_points)
         self.notes.pop(name, None)
@@ -94,10 +158,14 @@ class Measurements:
         slope: str | None = None,
         length: str | None = None,
         length_note: str | None = None,
+        end_se_m: tuple[float | None, float | None] | None = None,
     ) -> LineFit | None:
         """Refine *ref* and store its slope as *slope* and / or its length as *length*.
 
-        A line that cannot be fitted leaves both names ``None`` with the reason.
+        A line that cannot be fitted leaves both names ``None`` with the reason. The
+        slope's standard error is the fit's (:attr:`LineFit.slope_se`); the length's
+        comes from *end_se_m*, the standard errors of its two ends (metres, see
+        :func:`length_se_m`; ``None``: not known).
         """
         names = [n for n in (slope, length) if n]
         try:
@@ -107,10 +175,22 @@ class Measurements:
             self.missing(names, str(exc))
             return None
         if slope:
-            self.put(slope, slope_to_pct(fit.slope), fit)
+            se = None if fit.slope_se is None else slope_to_pct(fit.slope_se)
+            self.put(slope, slope_to_pct(fit.slope), fit, se=se)
         if length:
-            self.put(length, m_to_inches(fit.length_m), fit, length_note)
+            se_m = length_se_m(fit, ref, end_se_m)
+            self.put(length, m_to_inches(fit.length_m), fit, length_note,
+                     se=None if se_m is None else m_to_inches(se_m))
         return fit
+
+    def widen_se(self, name: str, extra_fraction: float) -> None:
+        """Combine a slope's standard error in quadrature with *extra_fraction* (a
+        further independent error of the slope, as a fraction); no-op where the value
+        or its standard error is ``None``."""
+        se = self.standard_errors.get(name)
+        if self.values.get(name) is None or se is None or not np.isfinite(extra_fraction):
+            return
+        self.standard_errors[name] = float(np.hypot(se, slope_to_pct(abs(extra_fraction))))
 
     def unmeasured(self) -> list[str]:
         """Names whose value is ``None``."""

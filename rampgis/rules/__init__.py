@@ -10,9 +10,13 @@ error an inspection tool can make:
 * ``qc_failed``: the ramp did not pass quality control (its reasons are kept);
 * ``non_compliant``: some feature violates its limit by more than the margin;
 * ``review``: some feature is within the margin of its limit (either side), or a
-  required feature could not be measured;
+  required feature could not be measured, or (given standard errors) a value that
+  passes clear of the margin lies within two standard errors of its limit;
 * ``compliant``: every required feature measured and inside its limit by more than
-  the margin.
+  the margin (and, given standard errors, by more than two of them).
+
+A standard error can only move a passing feature to ``review``: it never turns a
+failure into a pass or a review.
 
 Examples
 --------
@@ -47,6 +51,7 @@ __all__ = [
     "load_rules",
     "judge",
     "feature_of",
+    "SE_REVIEW_FACTOR",
 ]
 
 #: Feature letters in form order.
@@ -201,10 +206,35 @@ def _finite(v) -> bool:
     return v is not None and isinstance(v, numbers.Real) and math.isfinite(float(v))
 
 
+#: A passing value this many standard errors or fewer from its limit is ``review``.
+SE_REVIEW_FACTOR = 2.0
+
+
 def _clear(worst: float, rule: FeatureRule, rules: RuleSet) -> bool:
     """Whether *worst* passes *rule* by more than the margin."""
     inside = rule.limit - worst if rule.max is not None else worst - rule.limit
     return inside > rules.margin(rule.feature)
+
+
+def _within_se(
+    values: list[tuple[str, float]], ses: Mapping[str, float | None], rule: FeatureRule
+) -> str | None:
+    """Reason naming the first value (the nearest its limit) within
+    :data:`SE_REVIEW_FACTOR` standard errors of *rule*'s limit, or ``None``."""
+    close = []
+    for key, val in values:
+        se = ses.get(key)
+        if not _finite(se) or float(se) < 0:
+            continue
+        x = abs(val) if rule.max is not None else val
+        inside = rule.limit - x if rule.max is not None else x - rule.limit
+        if inside <= SE_REVIEW_FACTOR * float(se):
+            close.append((inside, key, x, float(se)))
+    if not close:
+        return None
+    _, key, x, se = min(close)
+    return (f"{key}={x:.2f} within {SE_REVIEW_FACTOR:g} standard errors "
+            f"(SE {se:.2f}) of {rule.limit:g}")
 
 
 def judge(
@@ -214,6 +244,7 @@ def judge(
     qc_pass: bool = True,
     qc_reasons: Iterable[str] = (),
     lower_bounds: Mapping[str, float] | None = None,
+    standard_errors: Mapping[str, float | None] | None = None,
 ) -> Verdict:
     """Judge form values (percent, inches) against *rules*.
 
@@ -232,9 +263,18 @@ def judge(
         of a ``min`` feature whose bound clears the limit by more than the margin counts
         as that bound; any other missing value stays unmeasured. A bound never fails a
         feature and never helps a ``max`` feature.
+    standard_errors
+        Sub-measurement name to the standard error of its value (same unit), ``None``
+        where not known. A feature that passes clear of the margin goes to ``review``
+        when one of its measured values lies within :data:`SE_REVIEW_FACTOR` standard
+        errors of the limit (the reason names the value, its standard error and the
+        limit). It never changes a failing or reviewed feature; values taken from
+        *lower_bounds* have none.
     """
     bounds = dict(lower_bounds or {})
+    ses = dict(standard_errors or {})
     by_feature: dict[str, list[float | None]] = {}
+    measured: dict[str, list[tuple[str, float]]] = {}
     for key, val in measurements.items():
         m = _SUB_RE.match(key)
         if not m:
@@ -249,6 +289,8 @@ def judge(
             and float(bound) > rule.min + rules.margin(rule.feature)
         ):
             val = float(bound)
+        elif _finite(val):
+            measured.setdefault(m.group(1), []).append((key, float(val)))
         by_feature.setdefault(m.group(1), []).append(val)
 
     v = Verdict(status=Status.COMPLIANT.value, rules=rules.name)
@@ -281,6 +323,11 @@ def judge(
             )
         elif not ok:
             any_fail_beyond = True
+        else:
+            close = _within_se(measured.get(letter, []), ses, rule)
+            if close:
+                v.review_features.append(letter)
+                v.reasons.append(close)
     qc_reasons = list(qc_reasons)
     if not qc_pass:
         v.status = Status.QC_FAILED.value

@@ -93,7 +93,11 @@ def test_ramp_values_equal_the_records(inventory, ramp_results):
         for k in SUBFEATURES:
             v = rec["measurements"][k]
             assert (pd.isna(row[k]) if v is None else row[k] == pytest.approx(v)), k
-            assert pd.isna(row[f"{k}_se"])  # the measurement gives no standard errors yet
+            se = rec["standard_errors"].get(k)
+            assert (pd.isna(row[f"{k}_se"]) if se is None
+                    else row[f"{k}_se"] == pytest.approx(se)), k
+        if rec["status"] != "qc_failed":
+            assert sum(se is not None for se in rec["standard_errors"].values()) > 10
         for p in PASS_FIELDS:
             v = rec["pass"][p[0]]
             assert (pd.isna(row[p]) if v is None else row[p] == int(v)), p
