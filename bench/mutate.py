@@ -38,10 +38,12 @@ EXCUSES = ROOT / "bench" / "mutation_equivalents"
 MODULES: dict[str, tuple[str, list[str]]] = {
     "qc": ("rampgis/geometry/qc.py", ["tests/geometry/test_qc.py"]),
     "sblf": ("rampgis/geometry/sblf.py", ["tests/geometry/test_sblf.py"]),
-    "lines": ("rampgis/measure/lines.py", ["tests/measure/test_lines.py"]),
+    "lines": ("rampgis/measure/lines.py", ["tests/measure/test_lines.py",
+                                          "tests/measure/test_lines_se.py"]),
     "segments": ("rampgis/measure/segments.py", ["tests/measure/test_segments.py"]),
     "image": ("rampgis/segment/image.py", ["tests/segment/test_image.py"]),
-    "rules": ("rampgis/rules/__init__.py", ["tests/rules/test_rules.py"]),
+    "rules": ("rampgis/rules/__init__.py", ["tests/rules/test_rules.py",
+                                           "tests/rules/test_standard_errors.py"]),
     "units": ("rampgis/units.py", ["tests/test_units.py"]),
 }
 

@@ -174,3 +174,22 @@ def test_standard_errors_only_add_review(vals, ses):
         assert got.status == base.status
     else:
         assert got.status in ("compliant", "review")
+
+
+def test_small_standard_errors_count(tmp_path):
+    # a small limit: margin 1, A2 = 2.5 is 1.5 inside, 2 SE = 1.6
+    rules = load_rules(_toml(tmp_path, 'name = "small"\ntolerance_pct = 25\n'
+                                        "[features.A]\nmax = 4\n"))
+    vals = {"A1": 1.0, "A2": 2.5, "A3": 1.0}
+    assert judge(vals, rules, standard_errors={"A2": 0.8}).status == "review"
+    assert judge(vals, rules, standard_errors={"A2": 0.7}).status == "compliant"
+
+
+def test_min_feature_values_are_not_taken_unsigned(tmp_path):
+    # a minimum below zero: C1 = -28 is 12 above it (clear of the margin 10)
+    rules = load_rules(_toml(tmp_path, 'name = "neg"\ntolerance_pct = 25\n'
+                                        "[features.C]\nmin = -40\n"))
+    vals = {"C1": -28.0, "C2": 0.0, "C3": 0.0}
+    v = judge(vals, rules, standard_errors={"C1": 6.0})
+    assert v.status == "review" and v.reasons[0].startswith("C1=-28.00")
+    assert judge(vals, rules, standard_errors={"C1": 5.9}).status == "compliant"
