@@ -49,6 +49,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from rampgis.geometry.consistency import spread_edge
 from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine, rejection_factor
 from rampgis.measure.params import MeasureParams, surface_params
@@ -138,7 +139,14 @@ def _labeled_end(
     end = float(np.quantile(along[land], LABEL_END_QUANTILE))
     if float(along[strip].max()) - end < LABEL_END_MARGIN_M:
         return None
-    return end, labeled_end_se(along[land])
+    # The quantile sits short of the labels' end by about 1 - q of the depth; the edge of
+    # the landing's uniform spread, averaged with the lower edge of the points beyond it
+    # (the two one-sided biases cancel, as for the outline's sides), does not.
+    upper = spread_edge(along[land], True)
+    beyond = strip & ~land & (along > end)
+    if beyond.sum() >= 10:
+        upper = 0.5 * (upper + spread_edge(along[beyond], False))
+    return upper, labeled_end_se(along[land])
 
 
 def labeled_landing_end(

@@ -326,12 +326,6 @@ def landing_scene(depth_m, data_m, seed=0, density=1500.0):
     return PointIndex.build(xyz), lab, ext
 
 
-_LANDING_END_SHORT = pytest.mark.xfail(
-    strict=True, reason="known: the 99th percentile of a 5 cm strip ends ~1 in short of "
-    "the labeled end; a two-sided edge estimate is the fix")
-
-
-@_LANDING_END_SHORT
 @pytest.mark.parametrize("seed", [0, 1])
 def test_labeled_landing_end_inside_the_data(seed):
     index, lab, ext = landing_scene(depth_m=1.4, data_m=2.4, seed=seed)
@@ -361,11 +355,9 @@ def test_labeled_landing_end_needs_ten_landing_points():
     assert labeled_landing_end(index, none, ext, 0) is None
 
 
-@_LANDING_END_SHORT
 def test_labeled_landing_end_is_not_biased():
-    """Mean signed error over 3 J lines x 4 seeds within 0.3 in. The 99 % quantile of
-    the landing points along the line sits about 1.6 % of the depth short of the labels'
-    end at 1500 pts/m2 (0.9 in on a 55 in landing, 1.8 in on 110 in)."""
+    """Mean signed error over 3 J lines x 4 seeds within 0.3 in (a bare 99 % quantile
+    of the landing points sits about 1.6 % of the depth short: 0.9 in on 55 in)."""
     err = []
     for seed in range(4):
         index, lab, ext = landing_scene(depth_m=1.4, data_m=2.4, seed=seed)
