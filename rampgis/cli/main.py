@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.train",
     "rampgis.cli.compare",
     "rampgis.cli.assess",
+    "rampgis.cli.demo",
 )
 
 app = typer.Typer(
