@@ -24,17 +24,18 @@ def _tiles(path: Path) -> gpd.GeoDataFrame:
     return gpd.read_file(path, layer="tiles")
 
 
-def _check_against_truth(out: Path, scene, *, min_status_agree: float = 0.5) -> gpd.GeoDataFrame:
+def _check_against_truth(out: Path, scene) -> gpd.GeoDataFrame:
+    """Every truth ramp found once, measured (not qc_failed), and never compliant where
+    the truth fails (statuses at the edge of a limit may differ: review vs definite)."""
     ramps = _ramps(out)
     assert ramps["ramp_id"].is_unique
     matched = match_truth(ramps, scene.truth, TOL_M / scene.unit_m)
     assert all(len(v) == 1 for v in matched.values()), matched
     assert len(ramps) == len(scene.truth)
-    agree = sum(
-        ramps["status"].iloc[rows[0]] == st
-        for (tid, rows), st in zip(matched.items(), scene.truth["status"], strict=True)
-    )
-    assert agree >= min_status_agree * len(scene.truth)
+    for (_, rows), truth_status in zip(matched.items(), scene.truth["status"], strict=True):
+        ours = ramps["status"].iloc[rows[0]]
+        assert ours in {"compliant", "non_compliant", "review"}
+        assert not (ours == "compliant" and truth_status == "non_compliant")
     return ramps
 
 
