@@ -201,6 +201,10 @@ def compare_with_truth(ramps, truth, *, max_distance_m: float = MATCH_DISTANCE_M
     tol = max_distance_m / _unit_m(ramps.crs if ramps.crs is not None else truth.crs)
     cands = []
     for i, g in enumerate(ramps.geometry):
+        if g is None or g.is_empty:  # no outline (e.g. qc_failed): its lon / lat point
+            g = _lonlat_point(ramps.iloc[i], ramps.crs)
+            if g is None:
+                continue
         c = g.centroid
         for j, h in enumerate(truth.geometry):
             d = c.distance(h.centroid)
@@ -218,6 +222,21 @@ def compare_with_truth(ramps, truth, *, max_distance_m: float = MATCH_DISTANCE_M
         n_truth=len(truth), n_found=len(pairs), n_extra=len(ramps) - len(pairs),
         n_agree=sum(1 for p in pairs if p[2] == p[3]), pairs=pairs,
     )
+
+
+def _lonlat_point(row, crs):
+    """The ramp's ``lon`` / ``lat`` as a point in *crs*, or ``None`` when unknown."""
+    import math
+
+    from pyproj import Transformer
+    from shapely.geometry import Point
+
+    lon, lat = row.get("lon"), row.get("lat")
+    if crs is None or lon is None or lat is None or not (math.isfinite(lon)
+                                                         and math.isfinite(lat)):
+        return None
+    x, y = Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(lon, lat)
+    return Point(x, y)
 
 
 def draw_map(ramps, tiles, out_png: str | os.PathLike, *, truth=None, labels: bool = True,

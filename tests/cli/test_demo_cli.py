@@ -104,3 +104,26 @@ def test_compare_with_truth_by_location(result):
     far["geometry"] = ramps.geometry.translate(10_000.0, 0.0)
     none = demo.compare_with_truth(far, truth)
     assert none.n_found == 0 and none.n_extra == len(ramps)
+
+
+def test_truth_match_of_a_ramp_without_outline_uses_its_lon_lat():
+    """A qc_failed ramp has no outline: it is matched at its lon / lat point; a ramp
+    with neither counts as an extra, not a crash."""
+    import geopandas as gpd
+    from pyproj import Transformer
+    from shapely.geometry import box
+
+    from rampgis.pipeline.demo import compare_with_truth
+
+    lon, lat = Transformer.from_crs("EPSG:2226", "EPSG:4326", always_xy=True).transform(
+        6707050.0, 1973050.0)
+    ramps = gpd.GeoDataFrame(
+        {"ramp_id": ["a", "b"], "status": ["qc_failed", "compliant"],
+         "lon": [lon, float("nan")], "lat": [lat, float("nan")]},
+        geometry=[None, None], crs="EPSG:2226")
+    truth = gpd.GeoDataFrame({"ramp_id": ["t"], "status": ["review"]},
+                             geometry=[box(6707045, 1973045, 6707055, 1973055)],
+                             crs="EPSG:2226")
+    got = compare_with_truth(ramps, truth)
+    assert (got.n_found, got.n_extra, got.n_agree) == (1, 1, 0)
+    assert got.pairs == [("a", "t", "qc_failed", "review")]
