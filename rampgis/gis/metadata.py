@@ -17,6 +17,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rampgis.errors import GeoPackageError
+from rampgis.gis.sql import transaction
 
 __all__ = [
     "RUN_META_URI",
@@ -84,8 +85,7 @@ def write_run_meta(path: str | Path, meta: Mapping) -> None:
         con = sqlite3.connect(path, isolation_level=None)
     except sqlite3.Error as exc:
         raise GeoPackageError(f"{path}: cannot open as a GeoPackage: {exc}") from exc
-    try:
-        con.execute("BEGIN IMMEDIATE")
+    with transaction(con, path, "write the run metadata"):
         for ddl in _DDL:
             con.execute(ddl)
         for table in ("gpkg_metadata", "gpkg_metadata_reference"):
@@ -105,13 +105,6 @@ def write_run_meta(path: str | Path, meta: Mapping) -> None:
             "INSERT INTO gpkg_metadata_reference (reference_scope, table_name, column_name, "
             "row_id_value, timestamp, md_file_id, md_parent_id) "
             "VALUES ('geopackage', NULL, NULL, NULL, ?, ?, NULL)", (_now(), cur.lastrowid))
-        con.execute("COMMIT")
-    except sqlite3.Error as exc:
-        if con.in_transaction:
-            con.execute("ROLLBACK")
-        raise GeoPackageError(f"{path}: cannot write the run metadata: {exc}") from exc
-    finally:
-        con.close()
 
 
 def read_run_meta(path: str | Path) -> dict | None:

@@ -22,6 +22,7 @@ from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
 from rampgis.errors import GeoPackageError
+from rampgis.gis.sql import transaction
 
 __all__ = [
     "STATUS_COLORS",
@@ -265,8 +266,7 @@ def write_styles(path: str | Path, layers: tuple[str, ...] | None = None,
         con = sqlite3.connect(path, isolation_level=None)
     except sqlite3.Error as exc:
         raise GeoPackageError(f"{path}: cannot open as a GeoPackage: {exc}") from exc
-    try:
-        con.execute("BEGIN IMMEDIATE")
+    with transaction(con, path, "write the layer styles"):
         con.execute(_DDL)
         con.execute(
             "INSERT OR IGNORE INTO gpkg_contents (table_name, data_type, identifier, "
@@ -284,13 +284,6 @@ def write_styles(path: str | Path, layers: tuple[str, ...] | None = None,
                 "VALUES ('', '', ?, ?, ?, ?, ?, 1, ?, '', NULL, ?)",
                 (name, geometry_column, name, layer_qml(name), layer_sld(name),
                  s.description, _now()))
-        con.execute("COMMIT")
-    except sqlite3.Error as exc:
-        if con.in_transaction:
-            con.execute("ROLLBACK")
-        raise GeoPackageError(f"{path}: cannot write the layer styles: {exc}") from exc
-    finally:
-        con.close()
 
 
 def read_styles(path: str | Path) -> dict[str, str]:

@@ -43,6 +43,7 @@ from rampgis.gis.metadata import read_run_meta, run_mismatch, write_run_meta
 from rampgis.gis.read import gpkg_version, validate
 from rampgis.gis.rows import frame, tile_frames
 from rampgis.gis.schema import GEOMETRY_TYPES, LAYERS, SOURCE_LAYERS, TILE_STATUSES, TileResult
+from rampgis.gis.sql import transaction
 from rampgis.gis.styles import write_styles
 
 __all__ = ["GPKG_OPTIONS", "InventoryWriter", "create_inventory", "recover"]
@@ -145,21 +146,12 @@ def recover(path: str | Path) -> dict[str, int]:
         Rows deleted per layer (empty when the file was clean).
     """
     path = Path(path)
-    con = _connect(path)
-    try:
-        con.execute("BEGIN IMMEDIATE")
+    with transaction(_connect(path), path, "clean up unfinished tiles") as con:
         removed = _delete_sources(
             con, 'source IS NULL OR source NOT IN (SELECT source FROM "tiles" '
                  "WHERE source IS NOT NULL)")
         if not removed:
             _refresh_counts(con, (*SOURCE_LAYERS, "tiles"))
-        con.execute("COMMIT")
-    except sqlite3.Error as exc:
-        if con.in_transaction:
-            con.execute("ROLLBACK")
-        raise GeoPackageError(f"{path}: cannot clean up unfinished tiles: {exc}") from exc
-    finally:
-        con.close()
     if removed:
         log.warning("%s: removed the rows of unfinished tiles: %s", path,
                     ", ".join(f"{n} {k}" for k, n in removed.items()))
@@ -293,17 +285,9 @@ class InventoryWriter:
 
     def _forget(self, source: str) -> None:
         """Delete every row of *source*, its ``tiles`` row included, in one transaction."""
-        con = _connect(self.path)
-        try:
-            con.execute("BEGIN IMMEDIATE")
+        with transaction(_connect(self.path), self.path, f"replace tile {source}",
+                         OutputError) as con:
             _delete_sources(con, "source = ?", (source,), layers=(*SOURCE_LAYERS, "tiles"))
-            con.execute("COMMIT")
-        except sqlite3.Error as exc:
-            if con.in_transaction:
-                con.execute("ROLLBACK")
-            raise OutputError(f"{self.path}: cannot replace tile {source}: {exc}") from exc
-        finally:
-            con.close()
         self._finished.pop(source, None)
         log.info("%s: replacing tile %s", self.path, source)
 
