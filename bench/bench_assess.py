@@ -120,12 +120,8 @@ def _accuracy(runs: list[dict]) -> dict:
     width_err: list[float] = []
     for run in runs:
         ramps = read_ramps(run["gpkg"])
-        missing = ramps.geometry.isna() | ramps.geometry.is_empty
-        if missing.any():  # a ramp without an outline is placed by its lon/lat (box centre)
-            pts = gpd.points_from_xy(ramps["lon"], ramps["lat"], crs="EPSG:4326")
-            pts = gpd.GeoSeries(pts, index=ramps.index).to_crs(ramps.crs)
-            ramps = ramps.set_geometry(ramps.geometry.where(~missing, pts))
-            acc["no_outline"] += int(missing.sum())
+        # compare_with_truth places a ramp without an outline at its lon / lat
+        acc["no_outline"] += int((ramps.geometry.isna() | ramps.geometry.is_empty).sum())
         truth = gpd.read_file(Path(run["scene"]) / "truth.gpkg", layer="truth_ramps")
         cmp = compare_with_truth(ramps, truth)
         acc["truth"] += cmp.n_truth
