@@ -8,8 +8,9 @@ import sys
 import pytest
 
 
-@pytest.mark.parametrize("module", ["rampgis.ramp", "rampgis.geometry", "rampgis.measure",
-                                    "rampgis.measure.process", "rampgis.rules"])
+@pytest.mark.parametrize("module", ["rampgis.ramp", "rampgis.boxes", "rampgis.geometry",
+                                    "rampgis.measure", "rampgis.measure.process",
+                                    "rampgis.rules"])
 def test_core_stages_import_no_model_package(module):
     code = (
         f"import sys, {module}\n"

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rampgis.boxes import CROP_GROW_FRACTION, CROP_MIN_MARGIN_M, grow_box
 from rampgis.errors import InputDataError, LasReadError, RampgisError
 from rampgis.pipeline.labels import (
     CLUSTER_CODES,
@@ -64,8 +65,8 @@ class RunOptions:
         Detections scoring lower are dropped.
     grow, min_margin_m : float
         Crop growth per side (fraction of the box, and at least this many metres); the
-        defaults are :data:`rampgis.detect.infer.CROP_GROW_FRACTION` and
-        :data:`~rampgis.detect.infer.CROP_MIN_MARGIN_M`.
+        defaults are :data:`rampgis.boxes.CROP_GROW_FRACTION` and
+        :data:`~rampgis.boxes.CROP_MIN_MARGIN_M`.
     cluster_eps_m : float
         Plan DBSCAN neighbourhood of the labeled ramp points.
     geohash_precision : int
@@ -78,8 +79,8 @@ class RunOptions:
     weights_detector: str = "detector"
     weights_segmenter: str = "segmenter"
     score_threshold: float = 0.3
-    grow: float = 0.10
-    min_margin_m: float = 1.5
+    grow: float = CROP_GROW_FRACTION
+    min_margin_m: float = CROP_MIN_MARGIN_M
     cluster_eps_m: float = CLUSTER_EPS_M
     geohash_precision: int = 10
 
@@ -234,15 +235,8 @@ def _read_boxes_at(info: TileInfo, boxes, origin, options: RunOptions) -> list:
 
 
 def _grown(box, options: RunOptions, unit_m: float) -> tuple[float, float, float, float]:
-    """*box* grown as :func:`rampgis.detect.infer.grow_box` grows a detection for its crop.
-
-    (Repeated here so the labeled path never imports the detector and torch.)
-    """
-    xmin, ymin, xmax, ymax = (float(v) for v in box)
-    margin = options.min_margin_m / unit_m
-    dx = max((xmax - xmin) * options.grow, margin)
-    dy = max((ymax - ymin) * options.grow, margin)
-    return (xmin - dx, ymin - dy, xmax + dx, ymax + dy)
+    """*box* (CRS units of *unit_m* metres) grown for its crop as a detection's is."""
+    return grow_box(box, options.grow, min_margin=options.min_margin_m / unit_m)
 
 
 # ----------------------------------------------------------------------------- finding
