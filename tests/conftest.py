@@ -56,3 +56,52 @@ def real_crop_copy(tmp_path, real_crops) -> Path:
     dst = tmp_path / src.name
     shutil.copy(src, dst)
     return dst
+
+
+# --------------------------------------------------------------------- inventories
+
+#: Ramps in the shared synthetic inventory (a Davis-like street grid, EPSG:32610).
+CITY_N_RAMPS = 60
+
+
+@pytest.fixture(scope="session")
+def inventory_templates():
+    """The measured template ramps every synthetic inventory copies (about 15 s, once)."""
+    import pyproj
+
+    from rampgis.synth.inventory import DEFAULT_CENTRE_LONLAT, template_results
+
+    crs = pyproj.CRS.from_user_input("EPSG:32610")
+    x, y = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(
+        *DEFAULT_CENTRE_LONLAT)
+    return template_results(crs, (x, y, 15.0))
+
+
+@pytest.fixture(scope="session")
+def make_inventory(tmp_path_factory, inventory_templates):
+    """``make_inventory(n_ramps=…, seed=…, **kw)``: a synthetic inventory GeoPackage path
+    (made from the shared templates; a fresh file per call, never shared)."""
+    from rampgis.synth.inventory import synthetic_inventory
+
+    counter = iter(range(1_000_000))
+
+    def make(n_ramps: int = CITY_N_RAMPS, seed: int = 0, **kw) -> Path:
+        d = tmp_path_factory.mktemp("inventory")
+        return synthetic_inventory(d / f"city_{next(counter)}.gpkg", n_ramps=n_ramps,
+                                   seed=seed, templates=inventory_templates, **kw)
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def city_gpkg_master(make_inventory) -> Path:
+    """The shared 60-ramp inventory; read it only (copy it with ``city_gpkg`` to write)."""
+    return make_inventory()
+
+
+@pytest.fixture
+def city_gpkg(tmp_path, city_gpkg_master) -> Path:
+    """A private copy of the 60-ramp synthetic inventory."""
+    dst = tmp_path / "city.gpkg"
+    shutil.copy(city_gpkg_master, dst)
+    return dst
