@@ -21,6 +21,7 @@ import pyproj
 from shapely.geometry import LineString, Point, Polygon
 
 from rampgis.gis.schema import (
+    ATTRIBUTE_LAYERS,
     FIELD_KINDS,
     LAYER_FIELDS,
     PASS_FIELDS,
@@ -83,13 +84,16 @@ def frame(layer: str, rows: Sequence[Mapping], geoms: Sequence, crs) -> gpd.GeoD
     rows : sequence of mapping
         Field values; a field a row lacks is NULL.
     geoms : sequence of shapely geometries or None
-        One per row.
+        One per row (ignored for the attribute tables of
+        :data:`~rampgis.gis.schema.ATTRIBUTE_LAYERS`, which give a plain DataFrame).
     crs
         The run CRS.
     """
     kinds = FIELD_KINDS[layer]
     data = {name: _column([r.get(name) for r in rows], kinds[name])
             for name in LAYER_FIELDS[layer]}
+    if layer in ATTRIBUTE_LAYERS:
+        return pd.DataFrame(data)
     return gpd.GeoDataFrame(data, geometry=gpd.GeoSeries(list(geoms), crs=crs),
                             crs=crs)
 
@@ -188,6 +192,33 @@ def _line_rows(row: RampRow) -> tuple[list[dict], list[LineString]]:
     return rows, geoms
 
 
+def _figure_row(row: RampRow) -> dict | None:
+    """The ``ramp_figures`` row of one ramp: its given figure, else one drawn from its crop."""
+    from rampgis.gis.figures import figure_of_result
+
+    fig = row.figure
+    if fig is None:
+        try:
+            fig = figure_of_result(row.result)
+        except (ValueError, AttributeError) as exc:
+            log.debug("%s: no figure (%s)", row.ramp_id, exc)
+            return None
+    if fig is None:
+        return None
+    img_h, img_w = _png_size(fig.png)
+    xmin, ymin, xmax, ymax = fig.extent
+    return {"ramp_id": row.ramp_id, "source": row.source, "xmin": xmin, "ymin": ymin,
+            "xmax": xmax, "ymax": ymax, "width_px": img_w, "height_px": img_h,
+            "png_base64": fig.base64}
+
+
+def _png_size(png: bytes) -> tuple[int, int]:
+    """(height, width) from a PNG's IHDR chunk."""
+    if len(png) < 24 or png[:8] != b"\x89PNG\r\n\x1a\n":
+        return 0, 0
+    return int.from_bytes(png[20:24], "big"), int.from_bytes(png[16:20], "big")
+
+
 def tile_frames(result: TileResult, crs, to_lonlat: pyproj.Transformer,
                 processed_at: str) -> dict[str, gpd.GeoDataFrame]:
     """The rows of one tile for every layer it writes, keyed by layer name.
@@ -205,7 +236,11 @@ def tile_frames(result: TileResult, crs, to_lonlat: pyproj.Transformer,
     ramps, ramp_geoms = [], []
     corners, corner_geoms = [], []
     lines, line_geoms = [], []
+    figures = []
     for row in result.ramps:
+        fig_row = _figure_row(row)
+        if fig_row is not None:
+            figures.append(fig_row)
         rec_corners = row.result.record.get("corners") or {}
         poly = outline_polygon(rec_corners)
         anchor = _anchor(poly, rec_corners)
@@ -236,5 +271,6 @@ def tile_frames(result: TileResult, crs, to_lonlat: pyproj.Transformer,
         "measure_lines": frame("measure_lines", lines, line_geoms, crs),
         "detections": frame("detections", dets,
                             [d.get("geometry") for d in result.detections], crs),
+        "ramp_figures": frame("ramp_figures", figures, [], crs),
         "tiles": frame("tiles", [tile], [result.footprint], crs),
     }

@@ -16,6 +16,7 @@ from rampgis.rules import FEATURES, SUBFEATURES
 if TYPE_CHECKING:  # pragma: no cover
     from shapely.geometry import Polygon
 
+    from rampgis.gis.figures import RampFigure
     from rampgis.measure.process import RampResult
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "TILE_STATUSES",
     "LAYERS",
     "SOURCE_LAYERS",
+    "ATTRIBUTE_LAYERS",
     "GEOMETRY_TYPES",
     "LAYER_FIELDS",
     "RAMP_FIELDS",
@@ -54,6 +56,8 @@ class RampRow:
         record of ``rampgis measure``) gives every field written.
     det_id : str or None
         The detection the ramp came from.
+    figure : rampgis.gis.figures.RampFigure or None
+        Its top-down figure; ``None`` draws one from ``result``'s crop when written.
     """
 
     ramp_id: str
@@ -61,6 +65,7 @@ class RampRow:
     detection_score: float | None
     result: RampResult
     det_id: str | None = None
+    figure: RampFigure | None = None
 
 
 @dataclass
@@ -114,17 +119,23 @@ RAMP_FIELDS: tuple[str, ...] = (
 #: Every layer of the contract, in the order a tile's rows are written (``tiles`` last:
 #: its row marks the tile finished). ``field_visits`` is written by ``plan``.
 LAYERS: tuple[str, ...] = (
-    "ramps", "corners", "measure_lines", "detections", "tiles", "field_visits",
+    "ramps", "corners", "measure_lines", "detections", "ramp_figures", "tiles",
+    "field_visits",
 )
 
 #: Layers whose rows belong to a tile through their ``source`` column.
-SOURCE_LAYERS: tuple[str, ...] = ("ramps", "corners", "measure_lines", "detections")
+SOURCE_LAYERS: tuple[str, ...] = ("ramps", "corners", "measure_lines", "detections",
+                                   "ramp_figures")
 
-GEOMETRY_TYPES: dict[str, str] = {
+#: Layers without geometry (GeoPackage attribute tables).
+ATTRIBUTE_LAYERS: tuple[str, ...] = ("ramp_figures",)
+
+GEOMETRY_TYPES: dict[str, str | None] = {
     "ramps": "Polygon",
     "corners": "Point Z",
     "measure_lines": "LineString Z",
     "detections": "Polygon",
+    "ramp_figures": None,
     "tiles": "Polygon",
     "field_visits": "Point",
 }
@@ -134,6 +145,8 @@ LAYER_FIELDS: dict[str, tuple[str, ...]] = {
     "corners": ("ramp_id", "name", "source"),
     "measure_lines": ("ramp_id", "feature", "value", "unit", "pass", "source"),
     "detections": ("det_id", "source", "score", "ramp_id"),
+    "ramp_figures": ("ramp_id", "source", "xmin", "ymin", "xmax", "ymax", "width_px",
+                     "height_px", "png_base64"),
     "tiles": ("source", "n_points", "status", "error", "elapsed_s"),
     "field_visits": ("ramp_id", "visit_order", "day", "features_to_check"),
 }
@@ -153,6 +166,9 @@ FIELD_KINDS: dict[str, dict[str, str]] = {
     "measure_lines": {"ramp_id": "str", "feature": "str", "value": "float", "unit": "str",
                       "pass": "int", "source": "str"},
     "detections": {"det_id": "str", "source": "str", "score": "float", "ramp_id": "str"},
+    "ramp_figures": {"ramp_id": "str", "source": "str", "xmin": "float", "ymin": "float",
+                     "xmax": "float", "ymax": "float", "width_px": "int", "height_px": "int",
+                     "png_base64": "str"},
     "tiles": {"source": "str", "n_points": "int", "status": "str", "error": "str",
               "elapsed_s": "float"},
     "field_visits": {"ramp_id": "str", "visit_order": "int", "day": "int",

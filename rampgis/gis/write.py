@@ -8,10 +8,10 @@ Exactly once, however the run ends
 A run may be killed at any instant (SIGKILL, power loss) and started again on the same
 file. The ``tiles`` row of a tile is its commit marker:
 
-1. a tile's rows go to ``ramps``, ``corners``, ``measure_lines`` and ``detections``
-   (each append one SQLite transaction, through pyogrio / GDAL), and its ``tiles`` row is
-   written **last**, in a transaction of its own;
-2. on open, every row of those four layers whose ``source`` has no ``tiles`` row is
+1. a tile's rows go to ``ramps``, ``corners``, ``measure_lines``, ``detections`` and
+   ``ramp_figures`` (each append one SQLite transaction, through pyogrio / GDAL), and
+   its ``tiles`` row is written **last**, in a transaction of its own;
+2. on open, every row of those layers whose ``source`` has no ``tiles`` row is
    deleted (one SQLite transaction; the GeoPackage R-tree delete triggers need no
    spatial SQL functions, and the feature counts GDAL caches are recomputed);
 3. :meth:`InventoryWriter.finished_sources` lists the tiles with a ``tiles`` row: the
@@ -87,9 +87,10 @@ def create_inventory(path: str | Path, crs, run_meta: dict) -> Path:
     try:
         for i, layer in enumerate(LAYERS):
             empty = frame(layer, [], [], crs)
-            pyogrio.write_dataframe(
-                empty, tmp, layer=layer, driver="GPKG", geometry_type=GEOMETRY_TYPES[layer],
-                promote_to_multi=False, **(GPKG_OPTIONS if i == 0 else {}))
+            geom = ({} if GEOMETRY_TYPES[layer] is None else
+                    {"geometry_type": GEOMETRY_TYPES[layer], "promote_to_multi": False})
+            pyogrio.write_dataframe(empty, tmp, layer=layer, driver="GPKG", **geom,
+                                    **(GPKG_OPTIONS if i == 0 else {}))
         write_run_meta(tmp, run_meta)
         write_styles(tmp)
         _unlink(path)  # a hot journal of the old file must not be replayed on the new one
@@ -274,8 +275,9 @@ class InventoryWriter:
             for layer in (*SOURCE_LAYERS, "tiles"):
                 df = frames[layer]
                 if len(df):
+                    geom = {} if GEOMETRY_TYPES[layer] is None else {"promote_to_multi": False}
                     pyogrio.write_dataframe(df, self.path, layer=layer, driver="GPKG",
-                                            append=True, promote_to_multi=False)
+                                            append=True, **geom)
         except Exception as exc:
             raise OutputError(f"{self.path}: cannot write tile {result.source}: "
                               f"{exc}") from exc

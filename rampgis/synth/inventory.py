@@ -35,7 +35,7 @@ from shapely.geometry import box
 from rampgis.errors import InputDataError
 
 __all__ = ["DEFAULT_CENTRE_LONLAT", "TEMPLATE_SEEDS", "synthetic_inventory",
-           "template_results", "place_result"]
+           "template_results", "place_result", "moved_figure"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -77,17 +77,31 @@ def _moved(values, centre: np.ndarray, target: np.ndarray, rot: np.ndarray):
     return [round(float(new[0]), 4), round(float(new[1]), 4), *values[2:]]
 
 
-def place_result(result, target_xy: tuple[float, float], angle_rad: float, *,
-                 ramp_id: str, source: str):
-    """A copy of *result* rotated by *angle_rad* about its outline centre and moved to
-    *target_xy* (run CRS units); its record names *ramp_id* and *source*."""
-    rec = copy.deepcopy(result.record)
-    corners = rec.get("corners") or {}
+def _motion(result, target_xy, angle_rad):
+    corners = result.record.get("corners") or {}
     pts = np.array([c[:2] for c in corners.values() if c is not None], dtype=float)
     centre = pts.mean(axis=0) if len(pts) else np.zeros(2)
     c, s = math.cos(angle_rad), math.sin(angle_rad)
-    rot = np.array([[c, -s], [s, c]])
-    target = np.asarray(target_xy, dtype=float)
+    return centre, np.asarray(target_xy, dtype=float), np.array([[c, -s], [s, c]])
+
+
+def moved_figure(result, target_xy: tuple[float, float], angle_rad: float):
+    """The top-down figure of *result*'s crop after the motion of :func:`place_result`."""
+    from rampgis.gis.figures import render_figure
+
+    centre, target, rot = _motion(result, target_xy, angle_rad)
+    ramp = result.ramp
+    xy = ramp.tile.to_crs_coords(ramp.xyz_m)[:, :2]
+    return render_figure((xy - centre) @ rot.T + target, ramp.labels)
+
+
+def place_result(result, target_xy: tuple[float, float], angle_rad: float, *,
+                 ramp_id: str, source: str):
+    """A copy of *result* rotated by *angle_rad* about its corners' mean and moved to
+    *target_xy* (run CRS units); its record names *ramp_id* and *source*."""
+    rec = copy.deepcopy(result.record)
+    corners = rec.get("corners") or {}
+    centre, target, rot = _motion(result, target_xy, angle_rad)
     rec["corners"] = {k: _moved(v, centre, target, rot) for k, v in corners.items()}
     rec["lines"] = {k: [_moved(p, centre, target, rot) for p in ends]
                     for k, ends in (rec.get("lines") or {}).items()}
@@ -208,7 +222,8 @@ def synthetic_inventory(
                 det_id = f"{source}/d{k}"
                 rows.append(RampRow(ramp_id=rid, source=source,
                                     detection_score=round(float(rng.uniform(0.6, 0.99)), 3),
-                                    result=moved, det_id=det_id))
+                                    result=moved, det_id=det_id,
+                                    figure=moved_figure(res, (x, y), angle)))
                 xy = [c[:2] for c in moved.record["corners"].values() if c is not None]
                 xs, ys = zip(*xy, strict=True)
                 dets.append({"det_id": det_id, "score": rows[-1].detection_score,

@@ -18,7 +18,7 @@ import pytest
 
 from rampgis.gis.read import read_layer, read_ramps, validate
 from rampgis.gis.rows import tile_frames
-from rampgis.gis.schema import SOURCE_LAYERS
+from rampgis.gis.schema import ATTRIBUTE_LAYERS, SOURCE_LAYERS
 from rampgis.gis.write import InventoryWriter, recover
 
 
@@ -37,6 +37,8 @@ def _rtree_consistent(path) -> None:
     con = sqlite3.connect(path)
     try:
         for layer in (*SOURCE_LAYERS, "tiles"):
+            if layer in ATTRIBUTE_LAYERS:
+                continue
             n_geom = con.execute(f'SELECT count(*) FROM "{layer}" WHERE geom IS NOT NULL')
             n_tree = con.execute(f'SELECT count(*) FROM "rtree_{layer}_geom"')
             assert n_geom.fetchone()[0] == n_tree.fetchone()[0], layer

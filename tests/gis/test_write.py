@@ -42,7 +42,10 @@ def test_new_file_has_every_layer_empty(fast_dir, crs, run_meta):
         assert layers[layer] == GEOMETRY_TYPES[layer]
         info = pyogrio.read_info(path, layer=layer)
         assert tuple(info["fields"]) == LAYER_FIELDS[layer]
-        assert pyproj.CRS(info["crs"]) == pyproj.CRS(crs)
+        if GEOMETRY_TYPES[layer] is None:  # an attribute table: no CRS, no geometry
+            assert info["crs"] is None and info["geometry_type"] is None
+        else:
+            assert pyproj.CRS(info["crs"]) == pyproj.CRS(crs)
     assert not list(fast_dir.glob(".*tmp*")), "temporary file left behind"
 
 
