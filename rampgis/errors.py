@@ -23,6 +23,8 @@ __all__ = [
     "OutputError",
     "GeoPackageError",
     "RunMismatchError",
+    "PlanError",
+    "QueryError",
 ]
 
 
@@ -80,3 +82,11 @@ class GeoPackageError(RampgisIOError):
 
 class RunMismatchError(OutputError, ValueError):
     """An existing output was written by a run with other rules, weights or CRS."""
+
+
+class PlanError(RampgisError, RuntimeError):
+    """The routing solver found no field-visit plan that keeps every day's limits."""
+
+
+class QueryError(RampgisError, ValueError):
+    """A filter of an inventory query is malformed (unknown status or feature, bad bbox...)."""

@@ -27,6 +27,7 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.compare",
     "rampgis.cli.assess",
     "rampgis.cli.demo",
+    "rampgis.cli.query",
 )
 
 app = typer.Typer(
