@@ -28,6 +28,8 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.assess",
     "rampgis.cli.demo",
     "rampgis.cli.query",
+    "rampgis.cli.serve",
+    "rampgis.cli.report",
 )
 
 app = typer.Typer(
