@@ -59,6 +59,10 @@ def assess_command(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output "
                                    "instead of resuming it."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+    report: bool = typer.Option(False, "--report", help="Also write one PDF report page per "
+                                "ramp (rampgis report --all) when the run ends."),
+    report_dir: Path | None = typer.Option(None, "--report-dir", help="Folder of the reports "
+                                           "(default: reports/ beside the GeoPackage)."),
 ) -> None:
     from rampgis.pipeline import assess
 
@@ -81,6 +85,16 @@ def assess_command(
         raise typer.Exit(2) from None
     for line in summary.lines():
         typer.echo(line)
+    if report or report_dir is not None:
+        from rampgis.report import report_all
+
+        folder = report_dir if report_dir is not None else out.parent / "reports"
+        try:
+            pages = report_all(out, folder, progress=progress)
+        except RampgisError as exc:
+            typer.secho(f"error: reports: {exc}", err=True, fg="red")
+            raise typer.Exit(2) from None
+        typer.echo(f"reports: {len(pages)} ramps -> {folder}")
     if summary.exit_code:
         raise typer.Exit(summary.exit_code)
 

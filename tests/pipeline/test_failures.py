@@ -6,6 +6,7 @@ import dataclasses
 
 import geopandas as gpd
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from rampgis.cli.assess import register
@@ -121,3 +122,21 @@ def test_crs_option_fills_a_missing_crs(scene, tmp_path, cli_app):
     assert res.exit_code == 0, res.output
     ramps = gpd.read_file(out, layer="ramps")
     assert len(ramps) == len(scene.truth) and ramps.crs.to_epsg() == 2226
+
+
+def test_report_flag_writes_one_page_per_ramp(scene, tmp_path, cli_app):
+    pypdf = pytest.importorskip("pypdf")
+    out = tmp_path / "run" / "ramps.gpkg"
+    out.parent.mkdir()
+    res = runner.invoke(cli_app(register), ["assess", str(scene.labeled), "-o", str(out),
+                                            "--no-progress", "--labels-from-classification",
+                                            "--report"])
+    assert res.exit_code == 0, res.output
+    ramps = gpd.read_file(out, layer="ramps")
+    pdfs = sorted((out.parent / "reports").glob("*.pdf"))
+    names = {p.stem for p in pdfs} - {"all"}
+    assert names == set(ramps["ramp_id"]) and len(names) == len(ramps) > 0
+    assert f"reports: {len(ramps)} ramps" in res.output
+    for rid in ramps["ramp_id"]:
+        reader = pypdf.PdfReader(out.parent / "reports" / f"{rid}.pdf")
+        assert len(reader.pages) == 1 and rid in reader.pages[0].extract_text()
