@@ -140,3 +140,47 @@ def test_report_flag_writes_one_page_per_ramp(scene, tmp_path, cli_app):
     for rid in ramps["ramp_id"]:
         reader = pypdf.PdfReader(out.parent / "reports" / f"{rid}.pdf")
         assert len(reader.pages) == 1 and rid in reader.pages[0].extract_text()
+
+
+def test_disk_full_stops_with_one_line_and_the_rerun_finishes(scene, tmp_path, cli_app,
+                                                              monkeypatch):
+    """The disk fills while the second tile is written: the run stops with the reason
+    (exit 2), the first tile stays committed, the half-written one is cleaned up, and
+    the same command finishes the run with every ramp once."""
+    import errno
+
+    import pyogrio
+
+    from rampgis.gis import write as gis_write
+
+    from .conftest import split_tile
+
+    split = tmp_path / "split"
+    split_tile(scene.tile, [scene.centres()[0, 0]], split)
+    out = tmp_path / "ramps.gpkg"
+    real_write = pyogrio.write_dataframe
+    calls = {"tiles": 0}
+
+    def full_disk(df, path, *args, layer=None, **kw):
+        if kw.get("append") and layer == "corners" and calls["tiles"] == 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        if kw.get("append") and layer == "tiles":
+            calls["tiles"] += 1
+        return real_write(df, path, *args, layer=layer, **kw)
+
+    monkeypatch.setattr(gis_write.pyogrio, "write_dataframe", full_disk)
+    args = ["assess", str(split), "-o", str(out), "--no-progress",
+            "--labels-from-classification", "--workers", "1"]
+    res = runner.invoke(cli_app(register), args)
+    assert res.exit_code == 2, res.output
+    assert "No space left on device" in res.output and str(out) in res.output
+    assert "Traceback" not in res.output
+    assert len(gpd.read_file(out, layer="tiles")) == 1   # the first tile is committed
+    monkeypatch.setattr(gis_write.pyogrio, "write_dataframe", real_write)
+    res = runner.invoke(cli_app(register), args)
+    assert res.exit_code == 0, res.output
+    ramps = gpd.read_file(out, layer="ramps")
+    assert ramps["ramp_id"].is_unique and len(ramps) == len(scene.truth)
+    assert len(gpd.read_file(out, layer="tiles")) == 2
+    corners = gpd.read_file(out, layer="corners")
+    assert len(corners) == corners.groupby(["ramp_id", "name"]).ngroups   # no duplicates
