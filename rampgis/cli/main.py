@@ -30,6 +30,7 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.query",
     "rampgis.cli.serve",
     "rampgis.cli.report",
+    "rampgis.cli.plan",
 )
 
 app = typer.Typer(

@@ -1,0 +1,154 @@
+"""``rampgis plan``: OR-Tools routes against a nearest-neighbour baseline, by inventory size.
+
+For each size (default 60, 200 and 500 ramps) a synthetic inventory
+(:func:`rampgis.synth.inventory.synthetic_inventory`, a street grid near Davis, CA,
+EPSG:32610) is planned from its centre with the defaults (25 ramps and 7 h a day, 15 min
+a ramp, 25 km/h, detour factor 1.3) by :func:`rampgis.plan.plan_visits`, with the solver
+time limit given (default: :func:`rampgis.plan.default_time_limit_s`, 0.05 s a ramp).
+
+The baseline chains nearest neighbours on the same distance matrix: from the start, the
+nearest unvisited ramp that still lets the day end in time and within capacity; when
+none does, back to the start and a new day.
+
+Printed per size: ramps visited, solver time limit, days (lower bound, solver, baseline),
+total route km (solver, baseline, ratio), compactness (mean distance of a ramp to its
+day's centroid over that of random splits into the same day sizes; lower is more
+compact, 1 is random) for both, the convex-hull overlap of the solver's days (share of
+their area) and the wall seconds of ``plan_visits``.
+
+Usage::
+
+    python bench/bench_plan.py [--sizes 60 200 500] [--time-limit-s S] [--seed 0]
+                               [--map docs/plan_map.png]
+
+``--map`` also draws the plan of the first size to that PNG (the README's figure).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rampgis.synth.inventory import DEFAULT_CENTRE_LONLAT
+
+
+def nn_days(dist: np.ndarray, *, per_day: int, hours_per_day: float,
+            minutes_per_ramp: float, speed_kmh: float) -> list[list[int]]:
+    """Nearest-neighbour chaining into days (node 0 the start); the baseline."""
+    speed_mmin = speed_kmh * 1000 / 60
+    left = set(range(1, len(dist)))
+    days = []
+    while left:
+        at, clock, day = 0, 0.0, []
+        while left and len(day) < per_day:
+            ok = [j for j in left
+                  if clock + (dist[at, j] + dist[j, 0]) / speed_mmin + minutes_per_ramp
+                  <= hours_per_day * 60]
+            if not ok:
+                break
+            j = min(ok, key=lambda k: dist[at, k])
+            clock += dist[at, j] / speed_mmin + minutes_per_ramp
+            left.discard(j)
+            day.append(j)
+            at = j
+        if not day:
+            raise SystemExit("a ramp does not fit a day alone")
+        days.append(day)
+    return days
+
+
+def tour_m(dist: np.ndarray, days: list[list[int]]) -> float:
+    return float(sum(dist[0, d[0]] + sum(dist[a, b] for a, b in zip(d, d[1:], strict=False))
+                     + dist[d[-1], 0] for d in days))
+
+
+def compactness(xy: np.ndarray, labels: np.ndarray, seed: int = 0, n: int = 30) -> float:
+    """Mean distance to the group centroid over that of random splits of equal sizes."""
+    def mcd(lab):
+        return sum(float(np.hypot(*(xy[lab == g] - xy[lab == g].mean(axis=0)).T).sum())
+                   for g in np.unique(lab)) / len(xy)
+
+    rng = np.random.default_rng(seed)
+    return mcd(labels) / float(np.mean([mcd(rng.permutation(labels)) for _ in range(n)]))
+
+
+def hull_overlap(xy: np.ndarray, labels: np.ndarray) -> float:
+    from shapely.geometry import MultiPoint
+
+    hulls = [MultiPoint(xy[labels == g]).convex_hull for g in np.unique(labels)]
+    area = sum(h.area for h in hulls)
+    inter = sum(a.intersection(b).area for i, a in enumerate(hulls) for b in hulls[i + 1:])
+    return inter / area if area else 0.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[60, 200, 500])
+    ap.add_argument("--time-limit-s", type=float, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--map", type=Path, default=None)
+    args = ap.parse_args()
+
+    import pyproj
+
+    from rampgis.gis.read import read_ramps
+    from rampgis.plan import distance_matrix_m, draw_plan, plan_visits
+    from rampgis.synth.inventory import synthetic_inventory, template_results
+
+    crs = pyproj.CRS.from_user_input("EPSG:32610")
+    x, y = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(
+        *DEFAULT_CENTRE_LONLAT)
+    t0 = time.perf_counter()
+    templates = template_results(crs, (x, y, 15.0))
+    print(f"templates: {time.perf_counter() - t0:.1f} s")
+    defaults = {"per_day": 25, "hours_per_day": 7.0, "minutes_per_ramp": 15.0,
+                "speed_kmh": 25.0}
+    head = (f"{'ramps':>5} {'visits':>6} {'limit s':>7} {'days lb/or/nn':>13} "
+            f"{'km or':>7} {'km nn':>7} {'or/nn':>6} {'cmp or':>6} {'cmp nn':>6} "
+            f"{'overlap':>7} {'wall s':>6}")
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for k, n in enumerate(args.sizes):
+            path = synthetic_inventory(Path(d) / f"city_{n}.gpkg", n_ramps=n, seed=args.seed,
+                                       templates=templates)
+            ramps = read_ramps(path)
+            t1 = time.perf_counter()
+            res = plan_visits(ramps, DEFAULT_CENTRE_LONLAT, time_limit_s=args.time_limit_s,
+                              **defaults)
+            wall = time.perf_counter() - t1
+            xy = np.column_stack([res.visits.geometry.x, res.visits.geometry.y])
+            dist = distance_matrix_m(np.vstack([res.start_xy, xy]))
+            base = nn_days(dist, **defaults)
+            base_m = tour_m(dist, base)
+            base_lab = np.empty(len(xy), dtype=int)
+            for i, day in enumerate(base):
+                base_lab[np.asarray(day) - 1] = i
+            lab = res.visits["day"].to_numpy()
+            lb = max(math.ceil(len(xy) / 25), math.ceil(len(xy) * 15 / 420))
+            rows.append(
+                f"{n:>5} {len(xy):>6} {res.params['time_limit_s']:>7.1f} "
+                f"{f'{lb}/{res.n_days}/{len(base)}':>13} "
+                f"{res.total_length_m / 1000:>7.2f} {base_m / 1000:>7.2f} "
+                f"{res.total_length_m / base_m:>6.3f} {compactness(xy, lab):>6.3f} "
+                f"{compactness(xy, base_lab):>6.3f} {hull_overlap(xy, lab):>7.3f} "
+                f"{wall:>6.1f}")
+            print(rows[-1], flush=True)
+            if k == 0 and args.map is not None:
+                draw_plan(res, args.map, ramps=ramps)
+                print(f"map -> {args.map}")
+    print()
+    print(head)
+    for r in rows:
+        print(r)
+    print("\nor: OR-Tools plan; nn: nearest-neighbour baseline (same distances); "
+          "lb: lower bound of days; cmp: compactness (1 = random split); overlap: share of "
+          "the days' convex-hull area shared with another day.")
+
+
+if __name__ == "__main__":
+    main()
