@@ -21,8 +21,10 @@ Scans a block of adjacent synthetic tiles into DIR (labeled and unlabeled LAZ, t
 layer truth_ramps, ramps.json, crops/), assesses the *unlabeled* tiles with the shipped
 detector and segmenter into DIR/ramps.gpkg (rewritten on every run), draws
 DIR/ramps_map.png (ramps coloured by status over the tile footprints, truth outlines
-dotted) and prints the ramps by status and how they compare with truth.gpkg: truth ramps
-found (matched by location) and status agreement.
+dotted), writes one PDF report page per ramp into DIR/reports/ and the offline web map
+DIR/ramps_map.html (open it in a browser; each ramp links its report), and prints the
+ramps by status and how they compare with truth.gpkg: truth ramps found (matched by
+location) and status agreement.
 
 Examples:
 

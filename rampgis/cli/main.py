@@ -31,6 +31,7 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.serve",
     "rampgis.cli.report",
     "rampgis.cli.plan",
+    "rampgis.cli.map",
 )
 
 app = typer.Typer(

@@ -100,6 +100,10 @@ class DemoResult:
         The inventory (``ramps.gpkg``).
     map_png : Path
         The static map (``ramps_map.png``).
+    map_html : Path
+        The offline web map (``ramps_map.html``), linking each ramp's report.
+    reports_dir : Path
+        One PDF report page per ramp (``reports/<ramp_id>.pdf``, ``all.pdf``).
     truth_gpkg : Path
         The designed ramps (``truth.gpkg``, layer ``truth_ramps``).
     tiles : list of Path
@@ -116,6 +120,8 @@ class DemoResult:
     out_dir: Path
     gpkg: Path
     map_png: Path
+    map_html: Path
+    reports_dir: Path
     truth_gpkg: Path
     tiles: list[Path]
     counts: dict[str, int]
@@ -141,7 +147,8 @@ class DemoResult:
         """Where to look and what was found, as text lines."""
         return [
             f"inventory: {self.gpkg} (layers ramps, corners, measure_lines, detections, tiles)",
-            f"map:       {self.map_png}",
+            f"map:       {self.map_png} (static), {self.map_html} (web map, offline)",
+            f"reports:   {self.reports_dir} (one PDF page per ramp)",
             f"truth:     {self.truth_gpkg} (layer {_TRUTH_LAYER})",
             self.status_line(),
             self.truth.line(),
@@ -353,7 +360,8 @@ def run_demo(
 
     Writes into *out_dir*: the synthetic scene (``tile_NNN.laz``,
     ``tile_NNN_unlabeled.laz``, ``truth.gpkg``, ``ramps.json``, ``crops/``), the
-    inventory ``ramps.gpkg`` (always rewritten) and the map ``ramps_map.png``.
+    inventory ``ramps.gpkg`` (always rewritten), the map ``ramps_map.png``, the offline
+    web map ``ramps_map.html`` and the reports ``reports/<ramp_id>.pdf``.
 
     Parameters
     ----------
@@ -409,10 +417,17 @@ def run_demo(
     png = draw_map(ramps, footprints, out / "ramps_map.png", truth=truth,
                    title=f"rampgis demo: {len(tiles)} tile(s), seed {seed}, "
                          f"{len(ramps)} ramp(s) found")
+    from rampgis.report import report_all
+    from rampgis.webmap.build import build_map
+
+    reports = out / "reports"
+    report_all(gpkg, reports, progress=progress)
+    html = build_map(gpkg, out / "ramps_map.html", reports_dir=reports)
     t3 = time.perf_counter()
     log.info("demo: %s", comparison.line())
     return DemoResult(
-        out_dir=out, gpkg=gpkg, map_png=png, truth_gpkg=scene.truth_gpkg, tiles=tiles,
+        out_dir=out, gpkg=gpkg, map_png=png, map_html=html, reports_dir=reports,
+        truth_gpkg=scene.truth_gpkg, tiles=tiles,
         counts=status_counts(ramps), truth=comparison, summary=summary,
         synth_s=t1 - t0, assess_s=t2 - t1, map_s=t3 - t2, elapsed_s=t3 - t0,
     )

@@ -127,3 +127,15 @@ def test_truth_match_of_a_ramp_without_outline_uses_its_lon_lat():
     got = compare_with_truth(ramps, truth)
     assert (got.n_found, got.n_extra, got.n_agree) == (1, 1, 0)
     assert got.pairs == [("a", "t", "qc_failed", "review")]
+
+
+def test_web_map_and_reports_beside_the_geopackage(result):
+    ramps = read_ramps(result.gpkg)
+    html = result.map_html.read_text(encoding="utf-8")
+    assert result.map_html.parent == result.gpkg.parent
+    for rid in ramps["ramp_id"]:
+        assert rid in html
+        assert (result.reports_dir / f"{rid}.pdf").read_bytes()[:5] == b"%PDF-"
+        assert f"reports/{rid}.pdf" in html   # each ramp links its report
+    # scripts and styles are inline: nothing to fetch
+    assert not re.search(r"<(script|link|img)[^>]+(src|href)=[\"']https?:", html)
