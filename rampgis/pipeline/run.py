@@ -345,7 +345,7 @@ def assess(
                 summary.add(result)
                 if on_result is not None:
                     on_result(result)
-                _advance(bar, result, summary, t0)
+                _advance(bar, result, summary, t0, len(todo))
         finally:
             if bar is not None:
                 bar.close()
@@ -361,7 +361,10 @@ def _progress(n_tiles: int, n_points: int, enabled: bool):
     return tqdm(total=n_tiles, desc="assess", unit="tile")
 
 
-def _advance(bar, result, summary: RunSummary, t0: float) -> None:
+def _advance(bar, result, summary: RunSummary, t0: float, n_todo: int = 0) -> None:
+    n_done = len(summary.done) + len(summary.failed)
+    log.info("tile %d/%d %s: %s, %d ramp(s)", n_done, n_todo or n_done, result.source,
+             result.status, len(result.ramps))
     if bar is None:
         return
     dt = max(time.perf_counter() - t0, 1e-9)
