@@ -8,6 +8,7 @@ each finished :class:`~rampgis.gis.schema.TileResult` to the single
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import time
@@ -20,7 +21,8 @@ from rampgis.errors import InputDataError, OutputError
 from rampgis.pipeline.tasks import RunOptions, failed_result, process_tile
 from rampgis.pipeline.tiles import TileIndex, build_tile_index, discover_tiles
 
-__all__ = ["RunSummary", "assess", "run_meta", "iter_pool", "iter_dask"]
+__all__ = ["RunSummary", "assess", "run_meta", "iter_pool", "iter_dask", "worker_threads",
+           "thread_env", "THREAD_ENV_VARS"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -171,9 +173,47 @@ def run_meta(options: RunOptions, output: Path) -> dict:
 # ----------------------------------------------------------------------------- executors
 
 
+#: Environment variables that size the thread pools of BLAS, OpenMP and torch.
+THREAD_ENV_VARS: tuple[str, ...] = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                    "MKL_NUM_THREADS")
+
+
+def worker_threads(workers: int, cpus: int | None = None) -> int:
+    """Threads each of *workers* processes may use so that together they fill *cpus*.
+
+    >>> worker_threads(2, 2), worker_threads(1, 8), worker_threads(3, 8), worker_threads(9, 4)
+    (1, 8, 2, 1)
+    """
+    cpus = cpus or os.cpu_count() or 1
+    return max(1, cpus // max(1, workers))
+
+
+@contextlib.contextmanager
+def thread_env(threads: int):
+    """Set :data:`THREAD_ENV_VARS` to *threads* (those the user has not set) for the
+    processes started inside the block, so N workers do not each start a thread per
+    core (on two cores, two workers' torch and BLAS threads otherwise fight)."""
+    saved = {k: os.environ.get(k) for k in THREAD_ENV_VARS}
+    try:
+        for k in THREAD_ENV_VARS:
+            if saved[k] is None:
+                os.environ[k] = str(int(threads))
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def iter_pool(paths: Sequence[str], index: TileIndex, options: RunOptions,
               workers: int) -> Iterator:
-    """TileResults as they finish, from a local process pool of *workers* processes."""
+    """TileResults as they finish, from a local process pool of *workers* processes.
+
+    Each worker gets ``cpu_count // workers`` BLAS / OpenMP / torch threads
+    (:func:`worker_threads`; variables the user set are kept).
+    """
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -181,7 +221,9 @@ def iter_pool(paths: Sequence[str], index: TileIndex, options: RunOptions,
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     ok = False
     try:
-        futures = {pool.submit(process_tile, p, index, options): p for p in paths}
+        with thread_env(worker_threads(workers)):
+            # workers are spawned as tasks are submitted, with this environment
+            futures = {pool.submit(process_tile, p, index, options): p for p in paths}
         for fut in as_completed(futures):
             yield _result_of(fut, futures[fut], index)
         ok = True

@@ -91,3 +91,29 @@ def test_sigkill_mid_run_then_rerun_gives_every_ramp_once(scene, tmp_path):
         assert set(rows["ramp_id"]) == set(ramps["ramp_id"])
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and "already complete" in again.stdout
+
+
+def test_workers_share_the_cores_instead_of_each_taking_all(monkeypatch):
+    """Processes started inside thread_env get N threads, torch included; variables the
+    user set are kept, and the parent's environment is restored."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from rampgis.pipeline.run import THREAD_ENV_VARS, thread_env, worker_threads
+
+    assert worker_threads(2, 2) == 1 and worker_threads(1, 4) == 4
+    assert worker_threads(4, 16) == 4 and worker_threads(0, 3) == 3
+    for k in THREAD_ENV_VARS:
+        monkeypatch.delenv(k, raising=False)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "7")
+    import torch
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+        with thread_env(1):
+            futs = {k: pool.submit(os.getenv, k) for k in THREAD_ENV_VARS}
+        env = {k: f.result(timeout=120) for k, f in futs.items()}
+        torch_threads = pool.submit(torch.get_num_threads).result(timeout=120)
+    assert env == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "7", "MKL_NUM_THREADS": "1"}
+    assert torch_threads == 1
+    assert "OMP_NUM_THREADS" not in os.environ and os.environ["OPENBLAS_NUM_THREADS"] == "7"
