@@ -152,7 +152,8 @@ class PlanResult:
         for r in self.routes.itertuples():
             out.append(f"day {r.day}: {ramps_text(r.n_ramps)}, "
                        f"{r.length_m / 1000:.1f} km, {r.duration_min / 60:.1f} h")
-        out.append(f"{self.n_visits} ramps ({wanted}) in {self.n_days} days, "
+        days = f"{self.n_days} day{'' if self.n_days == 1 else 's'}"
+        out.append(f"{ramps_text(self.n_visits)} ({wanted}) in {days}, "
                    f"{self.total_length_m / 1000:.1f} km, "
                    f"{self.total_duration_min / 60:.1f} h")
         return out
