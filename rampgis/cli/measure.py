@@ -35,6 +35,11 @@ def measure_command(
                                    "e.g. EPSG:2226."),
     ramp_id: str | None = typer.Option(None, "--ramp-id", help="Id in the record "
                                        "(default: the file name without suffix)."),
+    outline: str = typer.Option(
+        "labels", "--outline",
+        help="Where P1-P4 come from: 'labels' (the labeled edges; for human labels), "
+             "'auto' (the planes' corners when they pass QC, else the labels; for labels "
+             "from rampgis segment) or 'geometry'."),
 ) -> None:
     """Measure one labeled ramp the way form CEM-5773ADE asks and judge it.
 
@@ -51,7 +56,10 @@ def measure_command(
         rule_set = load_rules(rules)
         tile = read_tile(ramp_file, crs=crs)
         ramp = LabeledRamp.from_tile(tile, ramp_id=ramp_id or Path(ramp_file).stem)
-        result = process_ramp(ramp, rule_set)
+        modes = {"labels": True, "geometry": False, "auto": "auto"}
+        if outline not in modes:
+            raise typer.BadParameter(f"--outline {outline!r}: choose labels, auto or geometry")
+        result = process_ramp(ramp, rule_set, outline_from_labels=modes[outline])
         text = json.dumps(result.record, indent=2, allow_nan=False)
         if plot is not None:
             from rampgis.measure.plot import plot_ramp

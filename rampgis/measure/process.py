@@ -74,7 +74,7 @@ def process_ramp(
     params: MeasureParams = MeasureParams(),
     geometry_params: GeometryParams | None = None,
     refine_edges: bool = False,
-    outline_from_labels: bool = True,
+    outline_from_labels: bool | str = True,
 ) -> RampResult:
     """Analyse, measure and judge one labeled ramp.
 
@@ -97,15 +97,34 @@ def process_ramp(
         The verdict uses the measurements' standard errors (a passing value within two
         of its limit is ``review``, :func:`rampgis.rules.judge`); the widths and depths
         get theirs from the settled outline's edges.
-    outline_from_labels : bool
+    outline_from_labels : bool or "auto"
         Settle P1-P4 on the labeled center ramp's edges before QC and measuring
         (:func:`settle_outline`); ``False`` keeps the geometry's corners (QC still
-        checks them against the labels).
+        checks them against the labels). ``"auto"``, for labels a model predicted: the
+        geometry's corners (the planes' fold lines) when they pass QC, checked against
+        the labels, else the labels' edges. Human labels mark the edges an annotator
+        meant, so settling on them is best (synthetic ramps, true labels: C 0.08 in MAE
+        against 0.6 in from the geometry); a segmenter's labels are priors whose edges
+        wander by inches (six held-out synthetic scenes: C 2.0 in settled, 0.4 in from
+        the geometry), and on real crops the geometry's corners alone mostly fail QC,
+        so they fall back to the labels. ``record["outline"]`` says which was used.
     """
     rs = load_rules(rules) if isinstance(rules, str) else rules
     geom = analyze_ramp(ramp, geometry_params or GeometryParams())
-    geom, outline = settle_outline(ramp, geom, geometry_params,
-                                   outline_from_labels=outline_from_labels)
+    if outline_from_labels == "auto":
+        own, _ = settle_outline(ramp, geom, geometry_params, outline_from_labels=False)
+        if own.qc.passed:
+            geom, outline, used = own, None, "geometry"
+        else:
+            geom, outline = settle_outline(ramp, geom, geometry_params)
+            used = "labels"
+    elif isinstance(outline_from_labels, bool):
+        geom, outline = settle_outline(ramp, geom, geometry_params,
+                                       outline_from_labels=outline_from_labels)
+        used = "labels" if outline_from_labels else "geometry"
+    else:
+        raise ValueError(f"outline_from_labels must be True, False or 'auto', got "
+                         f"{outline_from_labels!r}")
     meas = None
     if geom.qc.passed:
         meas = measure_ramp(
@@ -119,5 +138,6 @@ def process_ramp(
         log.info("%s: not measured, QC failed: %s", ramp.source, "; ".join(geom.qc.reasons))
         verdict = judge({}, rs, qc_pass=False, qc_reasons=geom.qc.reasons)
     record = build_record(ramp, geom, meas, verdict)
+    record["outline"] = used
     return RampResult(ramp=ramp, geometry=geom, measurements=meas, verdict=verdict,
                       record=record, outline=outline)

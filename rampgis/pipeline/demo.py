@@ -146,7 +146,8 @@ class DemoResult:
     def lines(self) -> list[str]:
         """Where to look and what was found, as text lines."""
         return [
-            f"inventory: {self.gpkg} (layers ramps, corners, measure_lines, detections, tiles)",
+            f"inventory: {self.gpkg} (layers ramps, corners, measure_lines, detections, "
+            "ramp_figures, tiles)",
             f"map:       {self.map_png} (static), {self.map_html} (web map, offline)",
             f"reports:   {self.reports_dir} (one PDF page per ramp)",
             f"truth:     {self.truth_gpkg} (layer {_TRUTH_LAYER})",

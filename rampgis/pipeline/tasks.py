@@ -431,7 +431,9 @@ def _process(info: TileInfo, index: TileIndex, options: RunOptions, stage_s: dic
                 stage_s["segment"] = stage_s.get("segment", 0.0) + time.perf_counter() - t
             t = time.perf_counter()
             ramp = LabeledRamp.from_tile(crop, ramp_id=rid)
-            result = process_ramp(ramp, rules)
+            # the segmenter's labels are priors: the planes' corners when they pass QC
+            outline = True if options.labels_from_classification else "auto"
+            result = process_ramp(ramp, rules, outline_from_labels=outline)
             stage_s["measure"] = stage_s.get("measure", 0.0) + time.perf_counter() - t
         except RampgisError as exc:
             log.warning("%s: ramp %s not measured (%s)", info.source, rid, exc)
