@@ -122,3 +122,19 @@ def test_unwritable_outputs(crop_file, tmp_path):
     blocker.write_text("x")
     assert "cannot write" in _one_line_error(
         invoke(["measure", str(crop_file), "--json", str(blocker / "r.json")]))
+
+
+def test_outline_option(crop_file, tmp_path):
+    recs = {}
+    for mode in ("labels", "auto", "geometry"):
+        out = tmp_path / f"{mode}.json"
+        res = invoke(["measure", str(crop_file), "--outline", mode, "--json", str(out)])
+        assert res.exit_code == 0, res.output
+        recs[mode] = json.loads(out.read_text())
+    assert recs["labels"]["outline"] == "labels"
+    assert recs["geometry"]["outline"] == "geometry"
+    assert recs["auto"]["outline"] in ("labels", "geometry")
+    used = recs["auto"]["outline"]
+    assert recs["auto"]["measurements"] == recs[used]["measurements"]
+    res = invoke(["measure", str(crop_file), "--outline", "sometimes"])
+    assert res.exit_code == 2 and "--outline" in res.output
