@@ -114,7 +114,7 @@ def _accuracy(runs: list[dict]) -> dict:
     from rampgis.pipeline.demo import compare_with_truth
 
     slope_f, width_f = _fields(SLOPE_LETTERS), _fields(WIDTH_LETTERS)
-    acc = {"truth": 0, "found": 0, "extra": 0, "qc_pass": 0, "equal": 0, "review": 0,
+    acc = {"truth": 0, "found": 0, "extra": 0, "qc_pass": 0, "equal": 0, "same": 0, "review": 0,
            "danger": 0, "violating": 0, "measured": 0, "no_outline": 0}
     slope_err: list[float] = []
     width_err: list[float] = []
@@ -140,6 +140,7 @@ def _accuracy(runs: list[dict]) -> dict:
                 acc["qc_pass"] += 1
                 acc["review"] += status == "review"
                 acc["equal"] += status != "review" and status == tstatus
+                acc["same"] += status == tstatus
             if status not in MEASURED:
                 continue
             acc["measured"] += 1
@@ -208,20 +209,24 @@ def main() -> None:
 
     print("accuracy against truth (matched by location)")
     print(f"{'workers':>7} {'recall':>12} {'extra':>5} {'QC pass':>7} {'status =':>10} "
-          f"{'review':>6} {'compl. but not':>14} {'of them violating':>17} "
+          f"{'review':>6} {'same incl. review':>17} {'compl. but not':>14} "
+          f"{'of them violating':>17} "
           f"{'slope MAE %':>14} {'width MAE in':>15}")
     for r in results:
         a = r["acc"]
         recall = a["found"] / max(a["truth"], 1)
         print(f"{r['workers']:>7} {a['found']:>3}/{a['truth']:<3} {recall:.2f} "
               f"{a['extra']:>5} {a['qc_pass']:>7} {a['equal']:>4}/{a['qc_pass']:<3}  "
-              f"{a['review']:>6} {a['danger']:>14} {a['violating']:>17} "
+              f"{a['review']:>6} {a['same']:>9}/{a['qc_pass']:<7} {a['danger']:>14} "
+              f"{a['violating']:>17} "
               f"{a['slope_mae']:>7.2f} (n={a['n_slope']:<3}) "
               f"{a['width_mae']:>7.2f} (n={a['n_width']:<3})")
     for r in results:
         if r["acc"]["no_outline"]:
             print(f"  workers {r['workers']}: {r['acc']['no_outline']} ramp row(s) without an "
                   "outline, matched by their lon/lat point")
+    print("  same incl. review: QC-passed matched ramps with the truth's status, review "
+          "included")
     print("  compl. but not: called compliant, truth review or non_compliant; of them "
           "violating: the truth beyond a limit by any amount")
     print("  status =: QC-passed matched ramps whose status equals the truth's (found review "

@@ -182,7 +182,8 @@ def measure_ramp(
     measure_center(index, frame, params, out, sides, edge_se_m=edge_se)
     measure_flares(index, frame, params, out, lab)
     measure_gutter(index, frame, params, out)
-    measure_landing(index, frame, params, out, sides, labels=lab, edge_se_m=edge_se,
+    measure_landing(index, frame, params, out, sides,
+                    labels=lab if params.landing_ends_from_labels else None, edge_se_m=edge_se,
                     edge_turn_se=turn_se)
     measure_dws(index.xyz, frame, params, out, lab)
     _direction_se(out, turn_se, params)

@@ -124,6 +124,12 @@ class MeasureParams:
     dws_band_m : float
         Smallest half-width of the bands through the detectable warning surface used
         for M and N.
+    landing_ends_from_labels : bool
+        ``True`` (default): where landing labels (124) end inside the data, the landing
+        may end there (:func:`rampgis.measure.landing.labeled_landing_end`; human
+        labels follow the walk as an inspector does). ``False``: only the slope break
+        or the end of the data end it, for labels a model predicted (a segmenter that
+        labels part of a landing would make L short).
     """
 
     fractions: tuple[float, ...] = (0.1, 0.5, 0.9)
@@ -151,6 +157,7 @@ class MeasureParams:
     surface_neighbourhood: str = "strip"
     surface_max_half_width_m: float = inches_to_m(12.0)
     gutter_common: bool = True
+    landing_ends_from_labels: bool = True
 
     def __post_init__(self) -> None:
         if self.neighbourhood not in NEIGHBOURHOODS:

@@ -135,6 +135,7 @@ def test_outline_option(crop_file, tmp_path):
     assert recs["geometry"]["outline"] == "geometry"
     assert recs["auto"]["outline"] in ("labels", "geometry")
     used = recs["auto"]["outline"]
-    assert recs["auto"]["measurements"] == recs[used]["measurements"]
+    # the same corners as the mode it chose (its landing ends only at slope breaks)
+    assert recs["auto"]["corners"] == recs[used]["corners"]
     res = invoke(["measure", str(crop_file), "--outline", "sometimes"])
     assert res.exit_code == 2 and "--outline" in res.output
