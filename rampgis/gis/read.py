@@ -9,6 +9,7 @@ stay integers, instead of the floats a NULL would otherwise turn them into).
 from __future__ import annotations
 
 import logging
+import math
 import sqlite3
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from rampgis.errors import GeoPackageError
 from rampgis.gis.schema import FIELD_KINDS, GEOMETRY_TYPES, LAYER_FIELDS, LAYERS
 
 __all__ = ["GPKG_APPLICATION_ID", "GPKG_VERSION", "gpkg_version", "validate",
-           "read_layer", "read_ramps"]
+           "read_layer", "read_ramps", "finite_or_none"]
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +30,23 @@ GPKG_APPLICATION_ID = 0x47504B47
 GPKG_VERSION = 10300
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
+
+
+def finite_or_none(v) -> float | None:
+    """A field value as a finite float; ``None`` for NULL, NaN, NA, infinities or text.
+
+    >>> finite_or_none(7.5), finite_or_none(None), finite_or_none(float("nan"))
+    (7.5, None, None)
+    >>> finite_or_none(pd.NA), finite_or_none("x"), finite_or_none(3)
+    (None, None, 3.0)
+    """
+    if v is None:
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
 
 
 def gpkg_version(path: str | Path) -> int:

@@ -20,6 +20,7 @@ import pandas as pd
 import pyproj
 from shapely.geometry import LineString, Point, Polygon
 
+from rampgis.gis.read import finite_or_none
 from rampgis.gis.schema import (
     ATTRIBUTE_LAYERS,
     FIELD_KINDS,
@@ -51,13 +52,8 @@ UNIT_NAMES: dict[str, str] = {"pct": "percent", "in": "inch"}
 
 def _float(v) -> float:
     """*v* as a float, ``NaN`` for ``None`` or a non-finite value (written as NULL)."""
-    if v is None:
-        return math.nan
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return math.nan
-    return f if math.isfinite(f) else math.nan
+    f = finite_or_none(v)
+    return math.nan if f is None else f
 
 
 def _flag(v) -> int | None:

@@ -39,6 +39,7 @@ import pyproj
 from shapely.geometry import LineString, Point
 
 from rampgis.errors import CRSError, InputDataError, RampgisError
+from rampgis.gis.read import finite_or_none
 from rampgis.plan.solve import (
     DEFAULT_BALANCE_PENALTY_M,
     DEFAULT_DETOUR_FACTOR,
@@ -211,16 +212,6 @@ def parse_statuses(value: str | Iterable[str] | None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
-def _number(v) -> float | None:
-    if v is None or v is pd.NA:
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
-
-
 _RULES_CACHE: dict[str, object] = {}
 
 
@@ -253,14 +244,14 @@ def features_to_check(row) -> list[str]:
               if f.strip()}
     rules = _rules(row.get("rules") or "caltrans")
     if rules is None:
-        unknown = {f for f in FEATURES if _number(row.get(f"{f}_pass")) is None}
+        unknown = {f for f in FEATURES if finite_or_none(row.get(f"{f}_pass")) is None}
         return [f for f in FEATURES if f in failed | unknown]
-    values = {k: _number(row.get(k)) for k in SUBFEATURES}
-    ses = {k: _number(row.get(f"{k}_se")) for k in SUBFEATURES}
+    values = {k: finite_or_none(row.get(k)) for k in SUBFEATURES}
+    ses = {k: finite_or_none(row.get(f"{k}_se")) for k in SUBFEATURES}
     v = judge(values, rules, standard_errors=ses)
     # the layer keeps no lower bounds: a feature judged from one has a pass flag
     # but no value, and is not "unmeasured"
-    unmeasured = {f for f in v.unmeasured_features if _number(row.get(f"{f}_pass")) is None}
+    unmeasured = {f for f in v.unmeasured_features if finite_or_none(row.get(f"{f}_pass")) is None}
     check = failed | set(v.failed_features) | set(v.review_features) | unmeasured
     return [f for f in FEATURES if f in check]
 
@@ -294,7 +285,7 @@ def _ramp_points(ramps: gpd.GeoDataFrame, to_crs: pyproj.Transformer) -> np.ndar
             c = g.centroid if g.area > 0 else g.representative_point()
             xy[i] = (c.x, c.y)
         elif "lon" in ramps.columns and "lat" in ramps.columns:
-            lon, lat = _number(ramps["lon"].iloc[i]), _number(ramps["lat"].iloc[i])
+            lon, lat = finite_or_none(ramps["lon"].iloc[i]), finite_or_none(ramps["lat"].iloc[i])
             if lon is not None and lat is not None:
                 xy[i] = to_crs.transform(lon, lat)
     return xy

@@ -26,6 +26,7 @@ import pyproj
 from shapely.geometry import Polygon
 
 from rampgis.errors import GeoPackageError, InputDataError, RampgisError, RuleSetError
+from rampgis.gis.read import finite_or_none
 from rampgis.rules import (
     FEATURES,
     SUBFEATURES,
@@ -138,17 +139,6 @@ class RampRecord:
 
 
 # ----------------------------------------------------------------------------- helpers
-
-
-def _opt_float(v) -> float | None:
-    """*v* as a finite float, ``None`` for NULL / NaN / NA."""
-    if v is None:
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
 
 
 def _opt_bool(v) -> bool | None:
@@ -304,8 +294,8 @@ class Inventory:
         rules_name = _opt_str(row.get("rules")) or _opt_str(self.run_meta.get("rules")) \
             or "caltrans"
         rules = self.rules_for(rules_name)
-        values = {k: _opt_float(row.get(k)) for k in SUBFEATURES}
-        ses = {k: _opt_float(row.get(f"{k}_se")) for k in SUBFEATURES}
+        values = {k: finite_or_none(row.get(k)) for k in SUBFEATURES}
+        ses = {k: finite_or_none(row.get(f"{k}_se")) for k in SUBFEATURES}
         passes = {f: _opt_bool(row.get(f"{f}_pass")) for f in FEATURES}
         outline = row.geometry if isinstance(row.geometry, Polygon) and \
             not row.geometry.is_empty else None
@@ -330,7 +320,7 @@ class Inventory:
                 if geom is None or geom.is_empty:
                     continue
                 xy = np.asarray(geom.coords, dtype=float)[:, :2]
-                lines.append(MeasureLine(feature=feat, value=_opt_float(val),
+                lines.append(MeasureLine(feature=feat, value=finite_or_none(val),
                                          unit=str(unit), passed=_opt_bool(ok), xy=xy))
 
         neighbours, footprints = self._surroundings(i, centre_xy)
@@ -348,10 +338,10 @@ class Inventory:
             qc_reasons=_split(_opt_str(row.get("qc_reasons")), ";"),
             failed_features=_split(_opt_str(row.get("failed_features")), ","),
             rules_name=rules_name, rules=rules, values=values, standard_errors=ses,
-            feature_pass=passes, lon=_opt_float(row.get("lon")),
-            lat=_opt_float(row.get("lat")), source=source,
-            detection_score=_opt_float(row.get("detection_score")),
-            density_pts_m2=_opt_float(row.get("density_pts_m2")),
+            feature_pass=passes, lon=finite_or_none(row.get("lon")),
+            lat=finite_or_none(row.get("lat")), source=source,
+            detection_score=finite_or_none(row.get("detection_score")),
+            density_pts_m2=finite_or_none(row.get("density_pts_m2")),
             rampgis_version=_opt_str(row.get("rampgis_version")),
             processed_at=_opt_str(row.get("processed_at")), crs=self.crs,
             unit_m=self.unit_m, centre_xy=centre_xy, outline=outline, corners=corners,

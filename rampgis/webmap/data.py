@@ -20,7 +20,6 @@ Examples
 from __future__ import annotations
 
 import logging
-import math
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ import numpy as np
 import pyogrio
 
 from rampgis.errors import GeoPackageError, RuleSetError
+from rampgis.gis.read import finite_or_none
 
 __all__ = ["MapData", "map_data", "ramp_features", "tile_features", "visit_features",
            "rules_payload", "figure_payload", "report_href", "status_colour_hex",
@@ -87,13 +87,8 @@ class MapData:
 
 def _num(v) -> float | int | None:
     """A JSON number, or ``None`` for NULL / NaN / NA."""
-    if v is None:
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    if not math.isfinite(f):
+    f = finite_or_none(v)
+    if f is None:
         return None
     return int(f) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else f
 
