@@ -34,56 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rampgis.plan.baseline import compactness, hull_overlap, nearest_neighbour_days, tour_length_m
 from rampgis.synth.inventory import DEFAULT_CENTRE_LONLAT
-
-
-def nn_days(dist: np.ndarray, *, per_day: int, hours_per_day: float,
-            minutes_per_ramp: float, speed_kmh: float) -> list[list[int]]:
-    """Nearest-neighbour chaining into days (node 0 the start); the baseline."""
-    speed_mmin = speed_kmh * 1000 / 60
-    left = set(range(1, len(dist)))
-    days = []
-    while left:
-        at, clock, day = 0, 0.0, []
-        while left and len(day) < per_day:
-            ok = [j for j in left
-                  if clock + (dist[at, j] + dist[j, 0]) / speed_mmin + minutes_per_ramp
-                  <= hours_per_day * 60]
-            if not ok:
-                break
-            j = min(ok, key=lambda k: dist[at, k])
-            clock += dist[at, j] / speed_mmin + minutes_per_ramp
-            left.discard(j)
-            day.append(j)
-            at = j
-        if not day:
-            raise SystemExit("a ramp does not fit a day alone")
-        days.append(day)
-    return days
-
-
-def tour_m(dist: np.ndarray, days: list[list[int]]) -> float:
-    return float(sum(dist[0, d[0]] + sum(dist[a, b] for a, b in zip(d, d[1:], strict=False))
-                     + dist[d[-1], 0] for d in days))
-
-
-def compactness(xy: np.ndarray, labels: np.ndarray, seed: int = 0, n: int = 30) -> float:
-    """Mean distance to the group centroid over that of random splits of equal sizes."""
-    def mcd(lab):
-        return sum(float(np.hypot(*(xy[lab == g] - xy[lab == g].mean(axis=0)).T).sum())
-                   for g in np.unique(lab)) / len(xy)
-
-    rng = np.random.default_rng(seed)
-    return mcd(labels) / float(np.mean([mcd(rng.permutation(labels)) for _ in range(n)]))
-
-
-def hull_overlap(xy: np.ndarray, labels: np.ndarray) -> float:
-    from shapely.geometry import MultiPoint
-
-    hulls = [MultiPoint(xy[labels == g]).convex_hull for g in np.unique(labels)]
-    area = sum(h.area for h in hulls)
-    inter = sum(a.intersection(b).area for i, a in enumerate(hulls) for b in hulls[i + 1:])
-    return inter / area if area else 0.0
 
 
 def main() -> None:
@@ -123,8 +75,8 @@ def main() -> None:
             wall = time.perf_counter() - t1
             xy = np.column_stack([res.visits.geometry.x, res.visits.geometry.y])
             dist = distance_matrix_m(np.vstack([res.start_xy, xy]))
-            base = nn_days(dist, **defaults)
-            base_m = tour_m(dist, base)
+            base = nearest_neighbour_days(dist, **defaults)
+            base_m = tour_length_m(dist, base)
             base_lab = np.empty(len(xy), dtype=int)
             for i, day in enumerate(base):
                 base_lab[np.asarray(day) - 1] = i

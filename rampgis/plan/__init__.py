@@ -5,7 +5,8 @@ The ramps that need a visit (by default those ``non_compliant``, ``review`` or
 vehicle-routing model where each vehicle is a day that starts and ends at the start
 point, with a capacity (ramps per day) and a time dimension (day length, time per ramp,
 driving at a given speed on straight-line projected distances times a detour factor):
-see :mod:`rampgis.plan.solve`.
+see :mod:`rampgis.plan.solve`. :mod:`rampgis.plan.baseline` holds the yardsticks it is
+judged by (a nearest-neighbour tour, the compactness and overlap of days).
 
 Examples
 --------

@@ -8,6 +8,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from rampgis.plan.baseline import (
+    mean_centroid_distance,
+    nearest_neighbour_days,
+    random_split_compactness,
+    tour_length_m,
+)
 from rampgis.synth.inventory import DEFAULT_CENTRE_LONLAT
 
 #: Solver seconds per try in the tests.
@@ -16,46 +22,10 @@ TEST_TIME_LIMIT_S = 1.0
 
 def nn_tour_length_m(dist: np.ndarray, *, per_day: int, hours_per_day: float,
                      minutes_per_ramp: float, speed_kmh: float) -> tuple[float, int]:
-    """Nearest-neighbour chaining on *dist* (node 0 the start): from the start, go to the
-    nearest unvisited ramp that still lets the day end in time and within capacity;
-    when none does, drive back and start a new day. Returns (metres, days)."""
-    speed_mmin = speed_kmh * 1000 / 60
-    left = set(range(1, len(dist)))
-    total, days = 0.0, 0
-    while left:
-        days += 1
-        at, clock, n = 0, 0.0, 0
-        while left and n < per_day:
-            ok = [j for j in left
-                  if clock + (dist[at, j] + dist[j, 0]) / speed_mmin + minutes_per_ramp
-                  <= hours_per_day * 60]
-            if not ok:
-                break
-            j = min(ok, key=lambda k: dist[at, k])
-            clock += dist[at, j] / speed_mmin + minutes_per_ramp
-            total += dist[at, j]
-            left.discard(j)
-            at, n = j, n + 1
-        assert n, "a ramp does not fit a day alone"
-        total += dist[at, 0]
-    return total, days
-
-
-def mean_centroid_distance(xy: np.ndarray, labels: np.ndarray) -> float:
-    """Compactness of a split: mean distance of each point to its group's centroid."""
-    out = 0.0
-    for g in np.unique(labels):
-        pts = xy[labels == g]
-        out += float(np.hypot(*(pts - pts.mean(axis=0)).T).sum())
-    return out / len(xy)
-
-
-def random_split_compactness(xy: np.ndarray, labels: np.ndarray, *, n: int = 30,
-                             seed: int = 0) -> float:
-    """Mean :func:`mean_centroid_distance` of *n* random splits with the same group sizes."""
-    rng = np.random.default_rng(seed)
-    return float(np.mean([mean_centroid_distance(xy, rng.permutation(labels))
-                          for _ in range(n)]))
+    """(metres, days) of the nearest-neighbour baseline on *dist* (node 0 the start)."""
+    days = nearest_neighbour_days(dist, per_day=per_day, hours_per_day=hours_per_day,
+                                  minutes_per_ramp=minutes_per_ramp, speed_kmh=speed_kmh)
+    return tour_length_m(dist, days), len(days)
 
 
 @pytest.fixture(scope="session")
