@@ -38,10 +38,8 @@ def extent_for(n: int) -> float:
 
 
 def make_inventories(sizes, workdir: Path) -> dict[int, Path]:
-    import pyproj
 
     from rampgis.synth.inventory import (
-        DEFAULT_CENTRE_LONLAT,
         synthetic_inventory,
         template_results,
     )
@@ -51,10 +49,7 @@ def make_inventories(sizes, workdir: Path) -> dict[int, Path]:
         p = workdir / f"inventory_{n}.gpkg"
         if not p.is_file():
             if templates is None:
-                crs = pyproj.CRS.from_user_input("EPSG:32610")
-                x, y = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True) \
-                    .transform(*DEFAULT_CENTRE_LONLAT)
-                templates = template_results(crs, (x, y, 15.0))
+                templates = template_results("EPSG:32610")
             t = time.perf_counter()
             tmp = p.with_suffix(".part.gpkg")
             synthetic_inventory(tmp, n_ramps=n, seed=0, block_m=BLOCK_M,

@@ -46,17 +46,12 @@ def main() -> None:
     ap.add_argument("--map", type=Path, default=None)
     args = ap.parse_args()
 
-    import pyproj
-
     from rampgis.gis.read import read_ramps
     from rampgis.plan import distance_matrix_m, draw_plan, plan_visits
     from rampgis.synth.inventory import synthetic_inventory, template_results
 
-    crs = pyproj.CRS.from_user_input("EPSG:32610")
-    x, y = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(
-        *DEFAULT_CENTRE_LONLAT)
     t0 = time.perf_counter()
-    templates = template_results(crs, (x, y, 15.0))
+    templates = template_results("EPSG:32610")
     print(f"templates: {time.perf_counter() - t0:.1f} s")
     defaults = {"per_day": 25, "hours_per_day": 7.0, "minutes_per_ramp": 15.0,
                 "speed_kmh": 25.0}

@@ -75,7 +75,6 @@ def main(argv=None) -> int:
 
     from rampgis.gis.read import read_ramps
     from rampgis.synth.inventory import (
-        DEFAULT_CENTRE_LONLAT,
         synthetic_inventory,
         template_results,
     )
@@ -88,12 +87,7 @@ def main(argv=None) -> int:
         gpkg = work / f"inventory_{n}.gpkg"
         if not gpkg.is_file():
             if templates is None:
-                import pyproj
-
-                crs = pyproj.CRS.from_user_input("EPSG:32610")
-                x, y = pyproj.Transformer.from_crs(4326, crs, always_xy=True).transform(
-                    *DEFAULT_CENTRE_LONLAT)
-                templates = template_results(crs, (x, y, 15.0))
+                templates = template_results("EPSG:32610")
             synthetic_inventory(gpkg, n_ramps=n, seed=0, extent_m=extent_for(n),
                                 templates=templates)
         ramps = read_ramps(gpkg)

@@ -67,14 +67,9 @@ CITY_N_RAMPS = 60
 @pytest.fixture(scope="session")
 def inventory_templates():
     """The measured template ramps every synthetic inventory copies (about 15 s, once)."""
-    import pyproj
+    from rampgis.synth.inventory import template_results
 
-    from rampgis.synth.inventory import DEFAULT_CENTRE_LONLAT, template_results
-
-    crs = pyproj.CRS.from_user_input("EPSG:32610")
-    x, y = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(
-        *DEFAULT_CENTRE_LONLAT)
-    return template_results(crs, (x, y, 15.0))
+    return template_results("EPSG:32610")
 
 
 @pytest.fixture(scope="session")

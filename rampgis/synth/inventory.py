@@ -35,7 +35,7 @@ from shapely.geometry import box
 from rampgis.errors import InputDataError
 
 __all__ = ["DEFAULT_CENTRE_LONLAT", "TEMPLATE_SEEDS", "synthetic_inventory",
-           "template_results", "place_result", "moved_figure"]
+           "template_results", "grid_origin", "place_result", "moved_figure"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -54,12 +54,26 @@ TEMPLATE_SEEDS: tuple[tuple[int, float], ...] = (
 )
 
 
-def template_results(crs, origin: tuple[float, float, float],
+def grid_origin(crs, centre_lonlat: tuple[float, float] = DEFAULT_CENTRE_LONLAT
+                ) -> tuple[float, float, float]:
+    """The point in *crs* units where a street grid centred at *centre_lonlat* has its
+    origin (ground 15 m up, in the CRS's unit)."""
+    run_crs = pyproj.CRS.from_user_input(crs)
+    unit_m = float(run_crs.axis_info[0].unit_conversion_factor)
+    x, y = pyproj.Transformer.from_crs("EPSG:4326", run_crs, always_xy=True).transform(
+        *centre_lonlat)
+    return float(x), float(y), 15.0 / unit_m
+
+
+def template_results(crs="EPSG:32610", origin: tuple[float, float, float] | None = None,
                      seeds: Sequence[tuple[int, float]] = TEMPLATE_SEEDS) -> list:
-    """Measured synthetic ramps (one :class:`RampResult` per ``(seed, density)``) at *origin*."""
+    """Measured synthetic ramps (one :class:`RampResult` per ``(seed, density)``) at
+    *origin* (default: :func:`grid_origin` of :data:`DEFAULT_CENTRE_LONLAT`)."""
     from rampgis.measure.process import process_ramp
     from rampgis.synth.crop import sample_ramp_crop
 
+    if origin is None:
+        origin = grid_origin(crs)
     out = []
     for seed, density in seeds:
         ramp, _ = sample_ramp_crop(seed=seed, density_pts_m2=density, crs=crs, origin=origin)
@@ -185,14 +199,13 @@ def synthetic_inventory(
     if not run_crs.is_projected:
         raise InputDataError(f"{crs!r} is not a projected CRS")
     unit_m = float(run_crs.axis_info[0].unit_conversion_factor)
-    to_crs = pyproj.Transformer.from_crs("EPSG:4326", run_crs, always_xy=True)
-    cx, cy = to_crs.transform(*centre_lonlat)
+    cx, cy, cz = grid_origin(run_crs, centre_lonlat)
     if extent_m is None:
         extent_m = block_m * max(2.0, math.ceil(math.sqrt(max(n_ramps, 1) / 2.0)) + 1)
     rng = np.random.default_rng(seed)
     spots_m, faces = _grid_corners(n_ramps, rng, block_m, extent_m)
     if templates is None:
-        templates = template_results(run_crs, (cx, cy, 15.0 / unit_m))
+        templates = template_results(run_crs, (cx, cy, cz))
     which = rng.integers(0, len(templates), size=n_ramps)
 
     tiles: dict[tuple[int, int], list] = {}
