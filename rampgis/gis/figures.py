@@ -94,6 +94,14 @@ class RampFigure:
             return np.asarray(im.convert("RGBA"), dtype=np.uint8)
 
     @property
+    def shape_px(self) -> tuple[int, int]:
+        """``(height, width)`` of the raster in pixels (read from the PNG's header)."""
+        from PIL import Image
+
+        with Image.open(io.BytesIO(self.png)) as im:
+            return im.height, im.width
+
+    @property
     def base64(self) -> str:
         """The PNG as base64 text (``data:image/png;base64,`` + this shows it in a browser)."""
         return base64.b64encode(self.png).decode("ascii")

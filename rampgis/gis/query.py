@@ -51,7 +51,7 @@ import pyproj
 import shapely
 from shapely.geometry import Point, box
 
-from rampgis.errors import GeoPackageError, OutputError, QueryError
+from rampgis.errors import OutputError, QueryError
 from rampgis.rules import FEATURES
 
 __all__ = [
@@ -66,6 +66,7 @@ __all__ = [
     "read_area",
     "select_ramps",
     "query_file",
+    "output_format",
     "write_selection",
 ]
 
@@ -367,6 +368,25 @@ def _csv_frame(ramps: gpd.GeoDataFrame) -> pd.DataFrame:
     return df
 
 
+def output_format(out: str | Path) -> str:
+    """The driver :func:`write_selection` uses for *out*, by its suffix.
+
+    >>> output_format("ramps.GeoJSON")
+    'GeoJSON'
+
+    Raises
+    ------
+    OutputError
+        For a suffix other than ``.gpkg``, ``.geojson``, ``.json`` or ``.csv``.
+    """
+    out = Path(out)
+    fmt = OUTPUT_FORMATS.get(out.suffix.lower())
+    if fmt is None:
+        raise OutputError(f"{out}: unknown output format {out.suffix!r}; use "
+                          f"{', '.join(sorted(set(OUTPUT_FORMATS)))}")
+    return fmt
+
+
 def write_selection(ramps: gpd.GeoDataFrame, out: str | Path) -> Path:
     """Write a selection by the suffix of *out*: ``.gpkg``, ``.geojson`` or ``.csv``.
 
@@ -384,10 +404,7 @@ def write_selection(ramps: gpd.GeoDataFrame, out: str | Path) -> Path:
     from rampgis.gis.write import GPKG_OPTIONS
 
     out = Path(out)
-    fmt = OUTPUT_FORMATS.get(out.suffix.lower())
-    if fmt is None:
-        raise OutputError(f"{out}: unknown output format {out.suffix!r}; use "
-                          f"{', '.join(sorted(set(OUTPUT_FORMATS)))}")
+    fmt = output_format(out)
     if not out.parent.is_dir():
         raise OutputError(f"{out}: the folder {out.parent} does not exist")
     try:
@@ -404,9 +421,7 @@ def write_selection(ramps: gpd.GeoDataFrame, out: str | Path) -> Path:
                                     geometry_type="Polygon", promote_to_multi=False,
                                     **GPKG_OPTIONS)
             write_styles(out, layers=("ramps",))
-    except (OSError, GeoPackageError) as exc:
-        raise OutputError(f"{out}: cannot write the selection: {exc}") from exc
-    except Exception as exc:  # GDAL's DataSourceError and kin
+    except Exception as exc:  # OSError, GeoPackageError, GDAL's DataSourceError and kin
         raise OutputError(f"{out}: cannot write the selection: {exc}") from exc
     log.info("wrote %d ramps to %s", len(ramps), out)
     return out

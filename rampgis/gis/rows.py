@@ -201,18 +201,11 @@ def _figure_row(row: RampRow) -> dict | None:
             return None
     if fig is None:
         return None
-    img_h, img_w = _png_size(fig.png)
+    img_h, img_w = fig.shape_px
     xmin, ymin, xmax, ymax = fig.extent
     return {"ramp_id": row.ramp_id, "source": row.source, "xmin": xmin, "ymin": ymin,
             "xmax": xmax, "ymax": ymax, "width_px": img_w, "height_px": img_h,
             "png_base64": fig.base64}
-
-
-def _png_size(png: bytes) -> tuple[int, int]:
-    """(height, width) from a PNG's IHDR chunk."""
-    if len(png) < 24 or png[:8] != b"\x89PNG\r\n\x1a\n":
-        return 0, 0
-    return int.from_bytes(png[20:24], "big"), int.from_bytes(png[16:20], "big")
 
 
 def tile_frames(result: TileResult, crs, to_lonlat: pyproj.Transformer,

@@ -122,7 +122,7 @@ def serve(gpkg: str | Path, *, host: str = "127.0.0.1", port: int = 5000,
 
     from rampgis.gis.read import validate
 
-    validate(gpkg, layers=("ramps",))
+    validate(gpkg, layers=("ramps",))  # before the port: the file is the likelier mistake
     check_port(host, port)
     with tempfile.TemporaryDirectory(prefix="rampgis-serve-") as tmp:
         app = make_app(gpkg, workdir or tmp, host=host, port=port, page_size=page_size)

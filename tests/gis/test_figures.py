@@ -73,6 +73,12 @@ def test_written_with_every_ramp_and_read_back(fast_dir, ramp_results, tile_make
         assert np.allclose(fig.extent, (*xy.min(axis=0), *xy.max(axis=0)))
         assert max(fig.image().shape[:2]) == 320
     assert read_figure(path, "a.laz/1").png == figs["a.laz/1"].png
+    import pyogrio
+
+    table = pyogrio.read_dataframe(path, layer="ramp_figures")
+    for _, row in table.iterrows():
+        h, w = figs[row["ramp_id"]].image().shape[:2]
+        assert (row["height_px"], row["width_px"]) == (h, w)
     assert read_figure(path, "nope") is None
     assert read_figures(path, []) == {}
 
