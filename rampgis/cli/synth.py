@@ -18,6 +18,10 @@ a user's cloud), plus truth.gpkg (layer truth_ramps: each ramp's outline and des
 CEM-5773ADE values) and ramps.json (every ramp's design parameters). The same --seed
 gives byte-identical files.
 
+--world draws the scanner (MX9-like X pair, perpendicular profilers, a 32-beam spinning
+head), point density, range noise, intensity calibration and street style (suburban,
+downtown, residential, ramp_free) from a named world, e.g. multibeam_32-downtown.
+
 Example: rampgis synth out/ --tiles 4 --seed 7 --crs EPSG:2226
 """
 
@@ -36,21 +40,26 @@ def synth(
     second_pass: bool = typer.Option(
         False, "--second-pass", help="Drive every street twice, in opposite directions."
     ),
+    world: str | None = typer.Option(
+        None,
+        "--world",
+        help="A named world (scanner-style), e.g. mx9_x_pair-suburban, "
+        "perpendicular_pair-residential, multibeam_32-downtown, mx9_x_pair-ramp_free.",
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
     from rampgis.synth.generate import generate_scene
+    from rampgis.synth.worlds import generate_world_scene
 
+    kw = dict(
+        n_tiles=tiles, seed=seed, crs=crs, tile_size_m=tile_size, rotation_deg=rotation,
+        second_pass=second_pass, progress=progress,
+    )
     try:
-        res = generate_scene(
-            out_dir,
-            n_tiles=tiles,
-            seed=seed,
-            crs=crs,
-            tile_size_m=tile_size,
-            rotation_deg=rotation,
-            second_pass=second_pass,
-            progress=progress,
-        )
+        if world is None:
+            res = generate_scene(out_dir, **kw)
+        else:
+            res = generate_world_scene(out_dir, world, **kw)
     except RampgisError as exc:
         typer.secho(f"error: {exc}", err=True, fg="red")
         raise typer.Exit(2) from None

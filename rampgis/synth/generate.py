@@ -41,7 +41,7 @@ from rampgis import __version__
 from rampgis.errors import CRSError, InputDataError, OutputError
 from rampgis.io import PointTile, crs_units, parse_crs, write_tile
 from rampgis.synth.obstacles import OBSTACLE_CLASS, ObstacleKind
-from rampgis.synth.placement import place_obstacles
+from rampgis.synth.placement import ObstacleLayout, place_obstacles
 from rampgis.synth.scanner import ScannerConfig, ScanResult, scan
 
 __all__ = [
@@ -338,6 +338,10 @@ def generate_scene(
     second_pass: bool = False,
     progress: bool = True,
     scanner: ScannerConfig | None = None,
+    style: str = "suburban",
+    obstacle_layout: ObstacleLayout | None = None,
+    intensity: bool = True,
+    world: str | None = None,
 ) -> GenerateResult:
     """Generate a scanned synthetic street of *n_tiles* tiles into *out_dir*.
 
@@ -365,6 +369,14 @@ def generate_scene(
     scanner
         Scanner parameters (default :class:`ScannerConfig`); ``second_pass`` overrides
         its field of the same name.
+    style
+        Street style (:data:`rampgis.synth.features.STREET_STYLES`).
+    obstacle_layout
+        Obstacle densities (default :class:`~rampgis.synth.placement.ObstacleLayout`).
+    intensity
+        False writes every intensity as 0 (a file without intensity).
+    world
+        Name of the world the settings were drawn from, recorded in ``ramps.json``.
 
     Raises
     ------
@@ -390,11 +402,12 @@ def generate_scene(
 
     t0 = time.perf_counter()
     scene = build_street_scene(
-        int(seed), n_tiles=int(n_tiles), tile_size_m=float(tile_size_m), rotation_deg=rotation_deg
+        int(seed), n_tiles=int(n_tiles), tile_size_m=float(tile_size_m),
+        rotation_deg=rotation_deg, style=style,
     )
     seq = np.random.SeedSequence([int(seed), 0x5CA7])
     obs_seq, *tile_seqs = seq.spawn(1 + len(scene.tiles))
-    obstacles = place_obstacles(scene, np.random.default_rng(obs_seq))
+    obstacles = place_obstacles(scene, np.random.default_rng(obs_seq), obstacle_layout)
     scan_s = time.perf_counter() - t0
     write_s = 0.0
     tiles, unlabeled, counts, crops = [], [], [], []
@@ -413,6 +426,8 @@ def generate_scene(
             bounds_m=bounds,
             obstacles=obstacles,
         )
+        if not intensity:
+            res.intensity = np.zeros_like(res.intensity)
         t2 = time.perf_counter()
         labeled_path = out / f"tile_{i:03d}.laz"
         unlabeled_path = out / f"tile_{i:03d}_unlabeled.laz"
@@ -469,6 +484,9 @@ def generate_scene(
                 for i, b in enumerate(scene.tiles)
             ],
         },
+        "world": world,
+        "style": getattr(scene, "style", style),
+        "intensity": bool(intensity),
         "scanner": asdict(cfg),
         "obstacles": {
             k.name.lower(): sum(1 for o in obstacles if o.kind == k) for k in ObstacleKind

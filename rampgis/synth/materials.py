@@ -40,6 +40,8 @@ class Material(enum.IntEnum):
     JOINT = 7
     CURB_FACE = 8
     WALL = 9
+    PAINT = 10
+    METAL = 11
 
 
 #: Nominal NIR reflectance (fraction) per material: dark weathered asphalt, light
@@ -47,7 +49,9 @@ class Material(enum.IntEnum):
 #: tiles, dry planter soil, grass (vegetation is bright in the NIR), the smooth tooled
 #: concrete of joint grooves and the formed curb face (both brighter than the weathered
 #: broom finish, and facing the scanner: joints and curb lines are the bright lines of
-#: the real scans, see :mod:`rampgis.synth.scanner`) and a painted stucco wall.
+#: the real scans, see :mod:`rampgis.synth.scanner`), a painted stucco wall, white
+#: retro-reflective road paint (crosswalks, stop bars, bike-lane lines) and dark cast
+#: iron (manhole covers, tree grates).
 MATERIAL_REFLECTANCE: dict[Material, float] = {
     Material.ASPHALT: 0.10,
     Material.CONCRETE: 0.35,
@@ -58,6 +62,8 @@ MATERIAL_REFLECTANCE: dict[Material, float] = {
     Material.JOINT: 0.75,
     Material.CURB_FACE: 0.55,
     Material.WALL: 0.40,
+    Material.PAINT: 0.60,
+    Material.METAL: 0.12,
 }
 
 _LUT = np.zeros(256, dtype=np.float64)

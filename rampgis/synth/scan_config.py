@@ -15,15 +15,33 @@ import numpy as np
 
 from rampgis.errors import InputDataError
 
-__all__ = ["ScannerConfig", "ScanResult"]
+__all__ = ["PATTERNS", "ScannerConfig", "ScanResult"]
+
+#: Scan patterns :class:`ScannerConfig` models.
+PATTERNS: tuple[str, ...] = ("x_pair", "multibeam")
 
 
 @dataclass(frozen=True)
 class ScannerConfig:
     """Parameters of the simulated mobile mapping system (lengths in metres).
 
+    Two scan patterns are modelled (``pattern``):
+
+    ``"x_pair"``
+        Two 360-degree profile scanners whose vertical scan planes are yawed by
+        ``+-head_yaw_deg`` from the cross-track plane: the MX9's X (30 degrees) or a
+        pair of perpendicular profilers (45 degrees, as on a Riegl VMX).
+    ``"multibeam"``
+        One upright head spinning about the vertical at ``profile_rate_hz`` with
+        ``beam_count`` lasers fanned ``angular_step_deg`` apart from
+        ``beam_min_elev_deg`` up (a Velodyne-style rig): every ``azimuth_step_deg`` all
+        beams fire at once in the vertical half-plane of that azimuth, so the ground is
+        covered by rings, dense close to the vehicle and sparse far from it.
+
     Attributes
     ----------
+    pattern : {"x_pair", "multibeam"}
+        Scan pattern (above).
     speed_mps : float
         Vehicle speed.
     profile_rate_hz : float
@@ -69,6 +87,18 @@ class ScannerConfig:
         (dark aggregate surfaces such as asphalt are more heterogeneous).
     intensity_bits : int
         Effective resolution of the intensity (8: values are multiples of 257).
+    intensity_max : int
+        Full scale of the stored intensity: 65535 (16-bit) or 255 (an 8-bit value
+        stored as is, as many multi-beam rigs write it).
+    intensity_gain, intensity_offset, intensity_gamma : float
+        The receiver's calibration: the normalised intensity ``i`` in [0, 1] is stored
+        as ``clip(gain * i + offset, 0, 1) ** gamma`` of full scale.
+    beam_count : int
+        Lasers of a ``"multibeam"`` head.
+    beam_min_elev_deg : float
+        Elevation of its lowest beam (negative: below the horizon).
+    azimuth_step_deg : float
+        Azimuth between two firings of a ``"multibeam"`` head.
     beam_exit_diameter_m, beam_divergence_rad : float
         Beam diameter at the exit and its full-angle divergence: the footprint
         diameter at range ``R`` is ``exit + divergence * R`` (1/e^2, before the
@@ -91,6 +121,7 @@ class ScannerConfig:
         Rays traced at once (bounds memory: about 200 bytes per ray).
     """
 
+    pattern: str = "x_pair"
     speed_mps: float = 10.0
     profile_rate_hz: float = 125.0
     angular_step_deg: float = 0.1
@@ -112,6 +143,13 @@ class ScannerConfig:
     speckle_db: float = 0.9
     speckle_db_extra_dark: float = 0.6
     intensity_bits: int = 8
+    intensity_max: int = 65535
+    intensity_gain: float = 1.0
+    intensity_offset: float = 0.0
+    intensity_gamma: float = 1.0
+    beam_count: int = 32
+    beam_min_elev_deg: float = -30.67
+    azimuth_step_deg: float = 0.2
     beam_exit_diameter_m: float = 0.007
     beam_divergence_rad: float = 0.0005
     footprint: bool = True
@@ -140,6 +178,25 @@ class ScannerConfig:
                 )
         if not 0 <= self.min_range_m < self.max_range_m:
             raise InputDataError("ScannerConfig: need 0 <= min_range_m < max_range_m")
+        if self.pattern not in PATTERNS:
+            raise InputDataError(
+                f"ScannerConfig.pattern must be one of {', '.join(PATTERNS)}, got {self.pattern!r}"
+            )
+        if not 1 <= self.intensity_max <= 65535:
+            raise InputDataError("ScannerConfig.intensity_max must be 1-65535")
+        if not (self.intensity_gain > 0 and self.intensity_gamma > 0):
+            raise InputDataError("ScannerConfig: intensity_gain and intensity_gamma must be > 0")
+        if self.pattern == "multibeam":
+            if self.beam_count < 1 or not self.azimuth_step_deg > 0:
+                raise InputDataError(
+                    "ScannerConfig: a multibeam head needs beam_count >= 1, azimuth_step_deg > 0"
+                )
+            top = self.beam_min_elev_deg + (self.beam_count - 1) * self.angular_step_deg
+            if not -90.0 < self.beam_min_elev_deg < 0.0 or top >= 90.0:
+                raise InputDataError(
+                    "ScannerConfig: multibeam elevations must lie in (-90, 90) degrees with "
+                    "the lowest beam below the horizon"
+                )
         if not 1 <= self.intensity_bits <= 16:
             raise InputDataError("ScannerConfig.intensity_bits must be 1-16")
         if self.march_steps < 2 or self.bisection_steps < 1 or self.chunk_rays < 1000:
@@ -149,8 +206,31 @@ class ScannerConfig:
 
     @property
     def line_spacing_m(self) -> float:
-        """Distance driven between two profiles of one head."""
+        """Distance driven between two profiles of one head (one revolution)."""
         return round(self.speed_mps / self.profile_rate_hz, 9)
+
+    @property
+    def firings_per_revolution(self) -> int:
+        """Profiles per revolution of a head: 1 for a profiler, the azimuth steps of a
+        multi-beam head."""
+        if self.pattern == "multibeam":
+            return max(1, int(round(360.0 / self.azimuth_step_deg)))
+        return 1
+
+    @property
+    def profile_spacing_m(self) -> float:
+        """Distance driven between two consecutive profiles of one head."""
+        return self.line_spacing_m / self.firings_per_revolution
+
+    def beam_thetas_rad(self) -> np.ndarray:
+        """In-plane ray angles from the nadir (radians, positive towards ``e_side``),
+        on one uniform lattice of step ``angular_step_deg``."""
+        step = np.deg2rad(self.angular_step_deg)
+        if self.pattern == "multibeam":
+            start = np.deg2rad(90.0 + self.beam_min_elev_deg)
+            return start + np.arange(self.beam_count) * step
+        th_max = np.deg2rad(90.0 + self.max_elevation_deg)
+        return np.arange(-np.floor(th_max / step), np.floor(th_max / step) + 1) * step
 
     def with_(self, **changes) -> ScannerConfig:
         """A copy with some fields changed."""

@@ -232,7 +232,11 @@ def _intensity(
     p_db = p_db + sigma * rng.standard_normal(len(p_db))
     raw = cfg.intensity_ref + cfg.intensity_per_db * p_db
     q = 65535.0 / (2**cfg.intensity_bits - 1)
-    return (np.clip(np.rint(raw / q), 0, 2**cfg.intensity_bits - 1) * q).round().astype(np.uint16)
+    norm = np.clip(np.rint(raw / q), 0, 2**cfg.intensity_bits - 1) * q / 65535.0
+    if (cfg.intensity_gain, cfg.intensity_offset, cfg.intensity_gamma) != (1.0, 0.0, 1.0):
+        norm = np.clip(cfg.intensity_gain * norm + cfg.intensity_offset, 0.0, 1.0)
+        norm = norm**cfg.intensity_gamma
+    return np.rint(norm * cfg.intensity_max).astype(np.uint16)
 
 
 def _surface_of(scene):
@@ -306,9 +310,7 @@ def scan(
     raster = HeightRaster.from_heights(lambda xy: surface(xy)[0], bounds, cfg.raster_cell_m)
     z_lo = float(raster.z.min())
     z_hi = float(raster.z.max())
-    step = np.deg2rad(cfg.angular_step_deg)
-    th_max = np.deg2rad(90.0 + cfg.max_elevation_deg)
-    thetas = np.arange(-np.floor(th_max / step), np.floor(th_max / step) + 1) * step
+    thetas = cfg.beam_thetas_rad()
     n_a = len(thetas)
     per_chunk = max(1, cfg.chunk_rays // int(np.sum(np.abs(thetas) <= GROUND_THETA_MAX)))
     # obstacles (and building walls) that can occlude or be seen in this tile
@@ -541,7 +543,9 @@ def _returns(cfg, pr: Profiles, thetas, h: _Hits, raster, surface, lut, rng) -> 
         xyz[pass_id == 1] += np.asarray(cfg.second_pass_shift_m)
     inten = _intensity(power, refl_eff, h.t, cfg, rng)
     theta = thetas[h.ai]
-    time_s = pr.time_s[h.pi] + (theta + np.pi) / (2 * np.pi) / cfg.profile_rate_hz
+    time_s = pr.time_s[h.pi]
+    if cfg.pattern != "multibeam":  # a profiler's mirror turns through the profile
+        time_s = time_s + (theta + np.pi) / (2 * np.pi) / cfg.profile_rate_hz
     return ScanResult(
         xyz_m=xyz,
         intensity=inten,

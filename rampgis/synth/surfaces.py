@@ -43,10 +43,12 @@ import shapely
 
 from rampgis.errors import InputDataError
 from rampgis.synth.design import RampDesign, sample_design
+from rampgis.synth.features import GroundFeature, place_features
 from rampgis.synth.materials import MATERIAL_REFLECTANCE, Material
 from rampgis.synth.obstacles import Building
 from rampgis.synth.ramp_model import JOINT_DEPTH_M, JOINT_WIDTH_M, RampModel, Region
 from rampgis.synth.street import Block, Driveway, StreetParams, block_polygon
+from rampgis.synth.styles import StreetStyle, street_style
 from rampgis.synth.truth import ROAD_LINE_M
 
 __all__ = [
@@ -111,6 +113,8 @@ class StreetScene:
         The street cross-section, in the layout frame.
     buildings : list[Building]
         The building prisms (walls), in the scene frame.
+    style : str
+        Name of the :class:`~rampgis.synth.styles.StreetStyle` it was built with.
     """
 
     seed: int
@@ -127,6 +131,8 @@ class StreetScene:
     _blocks: list[Block] = field(repr=False)
     _driveways: list[Driveway] = field(repr=False)
     _models: list[RampModel] = field(repr=False)
+    style: str = "suburban"
+    _features: list[GroundFeature] = field(default_factory=list, repr=False)
 
     @property
     def centre_xy(self) -> tuple[float, float]:
@@ -163,10 +169,19 @@ class StreetScene:
         ix = np.clip(np.searchsorted(self._xs, x) - 1, 0, len(self._xs) - 2)
         iy = np.clip(np.searchsorted(self._ys, y) - 1, 0, len(self._ys) - 2)
         cell = ix * (len(self._ys) - 1) + iy
+        by_cell = self._features_by_cell()
         for cid in np.flatnonzero(np.bincount(cell)):
             sel = np.flatnonzero(cell == cid)
-            z[sel], mat[sel], lab[sel] = self._blocks[int(cid)].evaluate(
-                x[sel], y[sel], self.params, buildings=buildings)
+            xc, yc = x[sel], y[sel]
+            zc, mc, lc = self._blocks[int(cid)].evaluate(xc, yc, self.params,
+                                                         buildings=buildings)
+            for (bx0, by0, bx1, by1), feat in by_cell.get(int(cid), ()):
+                m = np.flatnonzero((xc >= bx0) & (xc <= bx1) & (yc >= by0) & (yc <= by1))
+                if m.size:
+                    zz, mm = zc[m], mc[m]
+                    feat.override(xc[m], yc[m], zz, mm, self.params)
+                    zc[m], mc[m] = zz, mm
+            z[sel], mat[sel], lab[sel] = zc, mc, lc
         for dw in self._driveways:
             ox, oy = dw.origin_xy
             r = dw.width_m / 2 + dw.wing_m + dw.depth_m
@@ -198,6 +213,19 @@ class StreetScene:
             core = w >= 0.5
             mat[m[core]], lab[m[core]] = mr[core], lr[core]
         return z, mat, lab
+
+    def _features_by_cell(self) -> dict[int, list]:
+        """``{cell id: [(bbox, feature), ...]}`` of the cells each feature's box meets."""
+        out: dict[int, list] = {}
+        nx, ny = len(self._xs) - 1, len(self._ys) - 1
+        for feat in self._features:
+            box = feat.bbox()
+            i0, i1 = np.clip(np.searchsorted(self._xs, [box[0], box[2]]) - 1, 0, nx - 1)
+            j0, j1 = np.clip(np.searchsorted(self._ys, [box[1], box[3]]) - 1, 0, ny - 1)
+            for i in range(int(i0), int(i1) + 1):
+                for j in range(int(j0), int(j1) + 1):
+                    out.setdefault(i * ny + j, []).append((box, feat))
+        return out
 
     def height_m(self, xy: np.ndarray, *, buildings: bool = True) -> np.ndarray:
         """Height (metres) at scene xy (n, 2), dome relief and joints included; roofs
@@ -353,14 +381,14 @@ def _corner_ramps(
 
 def _driveways(
     rng: np.random.Generator, poly: np.ndarray, aprons: list[shapely.Polygon], reach: float,
-    centre: np.ndarray,
+    centre: np.ndarray, per_edge: tuple[int, int] = (0, 2),
 ) -> list[Driveway]:
     """Curb cuts on the long straight edges of a block, clear of every ramp apron."""
     out = []
     keep_out = shapely.union_all(aprons) if aprons else None
     for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         length = float(np.hypot(*(b - a)))
-        count = int(rng.integers(0, 3))
+        count = int(rng.integers(per_edge[0], per_edge[1] + 1))
         for _ in range(count):
             pos = float(rng.uniform(4.0, max(length - 4.0, 4.0)))
             width, depth = float(rng.uniform(3.0, 5.5)), float(rng.uniform(0.6, 1.0))
@@ -400,6 +428,7 @@ def build_street_scene(
     n_tiles: int = 1,
     tile_size_m: float = 60.0,
     rotation_deg: float | None = None,
+    style: str | StreetStyle = "suburban",
 ) -> StreetScene:
     """Build the street scene of *seed*.
 
@@ -414,11 +443,20 @@ def build_street_scene(
         Tile side, at least 30 m.
     rotation_deg
         Counter-clockwise rotation of the street grid; drawn from the seed when ``None``.
+    style
+        A :class:`~rampgis.synth.styles.StreetStyle` or the name of a preset of
+        :data:`~rampgis.synth.styles.STREET_STYLES`. ``"suburban"`` is the original
+        street world (the same scenes as before styles existed).
 
     Notes
     -----
     Ramps are placed only where their apron stays inside the circle inscribed in the
-    bounds, so every rotation of a seed has the same ramps.
+    bounds, so every rotation of a seed has the same ramps. The style's own draws
+    (planter on/off, which corners carry ramps) come from a generator of their own and
+    the features' from another (:func:`~rampgis.synth.features.place_features`), so a
+    style and the same style :meth:`~rampgis.synth.styles.StreetStyle.without_features`
+    have the same blocks and ramps. Features stay clear of the ramp aprons and their
+    blend band: ramp truth is exact in every style.
     """
     if n_tiles < 1 or not tile_size_m >= 30.0:
         raise InputDataError("n_tiles must be >= 1 and tile_size_m >= 30")
@@ -429,7 +467,9 @@ def build_street_scene(
              for c in range(cols)]
     if rotation_deg is None:
         rotation_deg = float(np.random.default_rng([seed, 1]).uniform(0.0, 360.0))
+    sty = street_style(style)
     rng = np.random.default_rng([seed, 0])
+    srng = np.random.default_rng([seed, 8])  # the style's choices
     centre = np.array([bounds[2] / 2, bounds[3] / 2])
     r_in = min(bounds[2], bounds[3]) / 2
     reach = math.hypot(bounds[2], bounds[3]) / 2 + 10.0
@@ -453,6 +493,7 @@ def build_street_scene(
     ramps: list[RampDesign] = []
     models: list[RampModel] = []
     driveways: list[Driveway] = []
+    all_aprons: list[shapely.Polygon] = []
     for i in range(len(xs) - 1):
         for j in range(len(ys) - 1):
             x0, y0, x1, y1 = xs[i] + hw, ys[j] + hw, xs[i + 1] - hw, ys[j + 1] - hw
@@ -460,6 +501,8 @@ def build_street_scene(
             legs, aprons, need_walk = [], [], 0.0
             for k in range(4):
                 active = bool(np.hypot(*(np.array(rect[k]) - centre)) <= r_in - 12.0)
+                if active and sty.ramp_rate < 1.0:
+                    active = bool(srng.random() < sty.ramp_rate)
                 leg, designs = _corner_ramps(rng, p, rect, k, active)
                 legs.append(leg)
                 for d in designs:
@@ -469,6 +512,7 @@ def build_street_scene(
                     if far > r_in - 0.5:
                         continue
                     aprons.append(apron)
+                    all_aprons.append(apron)
                     need_walk = max(need_walk, _apron(m_lay)[3] + BLEND_BAND_M + 0.3)
                     origin = rot @ (np.asarray(d.origin_xy_m) - centre) + centre
                     scene_d = dataclasses.replace(
@@ -480,18 +524,26 @@ def build_street_scene(
                     ramps.append(scene_d)
                     models.append(RampModel.from_design(scene_d))
             poly = block_polygon(x0, y0, x1, y1, legs)
+            walk = max(float(rng.uniform(*sty.sidewalk_width_m)), need_walk)
+            strip = float(rng.uniform(*sty.strip_width_m))
+            if sty.planter_rate < 1.0 and not srng.random() < sty.planter_rate:
+                strip = 0.0
             blocks.append(Block(
                 polygon=poly, cell=(xs[i], ys[j], xs[i + 1], ys[j + 1]),
-                sidewalk_width_m=max(float(rng.uniform(2.5, 4.5)), need_walk),
-                strip_width_m=float(rng.uniform(0.8, 2.0)),
+                sidewalk_width_m=walk,
+                strip_width_m=strip,
                 strip_slope=float(rng.uniform(-0.02, 0.06)),
                 strip_material=Material.SOIL if rng.random() < 0.5 else Material.GRASS,
-                interior="building" if rng.random() < 0.5 else "lawn",
+                interior="building" if rng.random() < sty.building_rate else "lawn",
                 building_height_m=float(rng.uniform(4.0, 9.0)),
                 joint_spacing_m=float(rng.uniform(1.2, 1.8)),
                 crown_cap_m=hw,
             ))
-            driveways.extend(_driveways(rng, poly, aprons, reach, centre))
+            driveways.extend(_driveways(rng, poly, aprons, reach, centre,
+                                        sty.driveways_per_edge))
+    features = place_features(
+        np.random.default_rng([seed, 7]), sty, p, blocks, xs, ys, all_aprons, driveways,
+        centre=centre, reach=reach, blend_m=BLEND_BAND_M)
 
     def scene_line(a: np.ndarray) -> np.ndarray:
         return (np.asarray(a) - centre) @ rot.T + centre
@@ -502,11 +554,13 @@ def build_street_scene(
     curbs = _clip_lines([scene_line(np.vstack([b.polygon, b.polygon[:1]])) for b in blocks],
                         bounds)
     buildings = [b for b in (_building(bl, p, rot, centre) for bl in blocks) if b is not None]
-    log.debug("scene %d: %d blocks, %d ramps, %d driveways, %d buildings", seed, len(blocks),
-              len(ramps), len(driveways), len(buildings))
+    log.debug("scene %d (%s): %d blocks, %d ramps, %d driveways, %d features, %d buildings",
+              seed, sty.name, len(blocks), len(ramps), len(driveways), len(features),
+              len(buildings))
     return StreetScene(
         seed=int(seed), rotation_deg=float(rotation_deg), bounds_m=bounds, tiles=tiles,
         ramps=ramps, trajectories=trajectories, curb_lines=curbs, params=p,
         buildings=buildings, _xs=xs, _ys=ys,
-        _blocks=blocks, _driveways=driveways, _models=models,
+        _blocks=blocks, _driveways=driveways, _models=models, style=sty.name,
+        _features=features,
     )

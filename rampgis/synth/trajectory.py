@@ -86,6 +86,8 @@ def drive_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Generator) 
     random phase; the two heads fire half a profile apart, their planes yawed by
     ``+-cfg.head_yaw_deg``, with a slow roll of ``cfg.roll_jitter_deg``.
     """
+    if cfg.pattern == "multibeam":
+        return _multibeam_profiles(scene, cfg, bounds, rng)
     step = cfg.line_spacing_m
     yaw = np.deg2rad(cfg.head_yaw_deg)
     parts = []
@@ -132,6 +134,10 @@ def drive_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Generator) 
                         head_id=np.full(len(xy), head, np.uint8),
                     )
                 )
+    return _concat_profiles(parts)
+
+
+def _concat_profiles(parts: list[Profiles]) -> Profiles:
     if not parts:
         return Profiles(
             *(np.zeros((0, 3)),) * 4,
@@ -144,6 +150,72 @@ def drive_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Generator) 
     )
 
 
+def _half_line_meets_box(xy: np.ndarray, e: np.ndarray, length: float, bounds) -> np.ndarray:
+    """Whether the segments ``xy + s e`` (0 <= s <= *length*) meet the box (slab test)."""
+    s_lo = np.zeros(len(xy))
+    s_hi = np.full(len(xy), float(length))
+    for k, (lo, hi) in enumerate(((bounds[0], bounds[2]), (bounds[1], bounds[3]))):
+        p, d = xy[:, k], e[:, k]
+        flat = np.abs(d) < 1e-12
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = (lo - p) / d, (hi - p) / d
+        inside = (p >= lo) & (p <= hi)
+        s_lo = np.where(flat, np.where(inside, s_lo, np.inf), np.maximum(s_lo, np.minimum(ta, tb)))
+        s_hi = np.where(flat, np.where(inside, s_hi, -np.inf), np.minimum(s_hi, np.maximum(ta, tb)))
+    return s_lo <= s_hi
+
+
+def _multibeam_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Generator) -> Profiles:
+    """Firings of an upright spinning multi-beam head: one vertical half-plane per
+    azimuth step, kept when its azimuth looks at the tile (grown by a metre) in range."""
+    step = cfg.profile_spacing_m
+    n_az = cfg.firings_per_revolution
+    grown = (bounds[0] - 1.0, bounds[1] - 1.0, bounds[2] + 1.0, bounds[3] + 1.0)
+    parts = []
+    passes = (0, 1) if cfg.second_pass else (0,)
+    for pass_id in passes:
+        for line in scene.trajectories:
+            line = np.asarray(line, dtype=float)
+            if len(line) < 2:
+                continue
+            if pass_id == 1:
+                line = line[::-1]
+            phase = rng.uniform(0.0, step)
+            az0 = rng.uniform(0.0, 2 * np.pi)
+            pts, tan, s = resample_polyline(line, step, phase)
+            right = np.column_stack([tan[:, 1], -tan[:, 0]])
+            xy = pts + cfg.lane_offset_m * right
+            k = np.arange(len(xy))
+            near = distance_to_box(xy, bounds) <= cfg.max_range_m
+            xy, tan, right, s, k = xy[near], tan[near], right[near], s[near], k[near]
+            az = az0 + 2 * np.pi * (k % n_az) / n_az
+            exy = np.cos(az)[:, None] * tan + np.sin(az)[:, None] * right
+            look = _half_line_meets_box(xy, exy, cfg.max_range_m, grown)
+            if not look.any():
+                continue
+            xy, tan, exy, s = xy[look], tan[look], exy[look], s[look]
+            z = np.asarray(scene.height_m(xy), dtype=float) + cfg.sensor_height_m
+            e_side = np.column_stack([exy, np.zeros(len(exy))])
+            normal = np.column_stack([-exy[:, 1], exy[:, 0], np.zeros(len(exy))])
+            t = s / cfg.speed_mps
+            roll = np.deg2rad(cfg.roll_jitter_deg) * np.sin(
+                2 * np.pi * t / 2.3 + rng.uniform(0, 2 * np.pi)
+            )
+            parts.append(
+                Profiles(
+                    pos=np.column_stack([xy, z]),
+                    fwd=np.column_stack([tan, np.zeros(len(tan))]),
+                    e_side=e_side,
+                    normal=normal,
+                    roll=roll,
+                    time_s=t,
+                    pass_id=np.full(len(xy), pass_id, np.uint8),
+                    head_id=np.zeros(len(xy), np.uint8),
+                )
+            )
+    return _concat_profiles(parts)
+
+
 def ray_geometry(prof: Profiles, pi: np.ndarray, theta: np.ndarray, cfg: ScannerConfig):
     """Origins and directions of rays (profile index *pi*, in-plane angle *theta*)."""
     ang = theta + prof.roll.take(pi)
@@ -153,8 +225,12 @@ def ray_geometry(prof: Profiles, pi: np.ndarray, theta: np.ndarray, cfg: Scanner
     d[:, 0] = sin * prof.e_side[:, 0].take(pi)
     d[:, 1] = sin * prof.e_side[:, 1].take(pi)
     d[:, 2] = -np.cos(ang)
-    # the mirror turns while the vehicle moves: origin advances through the revolution
-    adv = (cfg.line_spacing_m / (2 * np.pi)) * (theta + np.pi)
+    # a profiler's mirror turns while the vehicle moves: the origin advances through the
+    # revolution (a multi-beam head fires all its beams at once)
+    if cfg.pattern == "multibeam":
+        adv = np.zeros(n)
+    else:
+        adv = (cfg.line_spacing_m / (2 * np.pi)) * (theta + np.pi)
     o = np.empty((n, 3))
     o[:, 0] = prof.pos[:, 0].take(pi) + prof.fwd[:, 0].take(pi) * adv
     o[:, 1] = prof.pos[:, 1].take(pi) + prof.fwd[:, 1].take(pi) * adv
