@@ -10,8 +10,9 @@ residential, ramp-free). Steps, each a subcommand:
     ``test/`` (held-out seeds of every world), ``free/`` (ramp-free tiles at about
     100 pts/m^2 and 2 000-3 000 pts/m^2 from every scanner). Parallel over ``--jobs``.
 ``train ROOT --model NAME``
-    Train ``all`` (every world) or a leave-one-out model: ``no-<scanner>`` or
-    ``no-<style>`` (its worlds are left out of train and cal).
+    Train ``all`` (every world) or a leave-out model: ``no-<scanner>``, ``no-<style>``
+    or both, ``no-multibeam_32+downtown`` (those worlds are left out of train and cal;
+    the test table then splits into seen worlds, unseen scanner, unseen style, both).
 ``calibrate ROOT --model NAME``
     Fit the isotonic calibration and threshold on ``cal/`` (worlds the model trained on)
     and store them in the weights' JSON.
@@ -38,7 +39,7 @@ import numpy as np
 from rampgis.synth.worlds import SCANNER_MODELS, WORLDS, World, generate_world_scene
 
 STYLES = ("suburban", "downtown", "residential", "ramp_free")
-SPLITS = {"train": (20000, 4), "cal": (30000, 1), "test": (40000, 2)}
+SPLITS = {"train": (20000, 3), "cal": (30000, 1), "test": (40000, 1)}
 FREE_DENSITIES = {"sparse": (90.0, 110.0), "dense": (2000.0, 3000.0)}
 
 
@@ -56,7 +57,7 @@ def _jobs_for(root: Path) -> list[tuple[str, World, int]]:
         for di, (tag, dens) in enumerate(FREE_DENSITIES.items()):
             w = World(name=f"{sc}-ramp_free-{tag}", scanner=sc, style="ramp_free",
                       density_pts_m2=dens, intensity=(0.5, 0.5, 0.0))
-            for k in range(2):
+            for k in range(1):
                 seed = 50000 + 100 * si + 10 * di + k
                 jobs.append((str(root / "free" / f"{w.name}-s{seed}"), w, seed))
     return jobs
@@ -83,14 +84,15 @@ def cmd_data(args) -> None:
 
 
 def _left_out(model: str) -> tuple[str, ...]:
-    """World names a model never sees (``all``: none)."""
+    """World names a model never sees: ``all`` none, ``no-A+B`` every world whose scanner
+    or style is A or B."""
     if model == "all":
         return ()
-    what = model.removeprefix("no-")
-    out = tuple(n for n, w in WORLDS.items() if what in (w.scanner, w.style))
-    if not out:
-        raise SystemExit(f"unknown model {model!r}: all, no-<scanner> or no-<style>")
-    return out
+    what = set(model.removeprefix("no-").split("+"))
+    known = set(SCANNER_MODELS) | set(STYLES)
+    if not model.startswith("no-") or not what <= known:
+        raise SystemExit(f"unknown model {model!r}: all or no-<scanner|style>[+<...>]")
+    return tuple(sorted(n for n, w in WORLDS.items() if {w.scanner, w.style} & what))
 
 
 def _dirs(root: Path, split: str, exclude: tuple[str, ...]) -> list[Path]:
@@ -187,13 +189,13 @@ def cmd_eval(args) -> None:
 
     from rampgis.detect.calibrate import Calibration, precision_recall_curve
     from rampgis.evaluate.detection import false_boxes_per_km2, matched_scores, pooled_metrics
-    from rampgis.weights import load_metadata
+    from rampgis.weights import read_metadata
 
     root = Path(args.root)
     summary = {}
     fig, axes = plt.subplots(1, len(args.model), figsize=(6 * len(args.model), 5), squeeze=False)
     for ax, model in zip(axes[0], args.model, strict=True):
-        meta = load_metadata(_weights(root, model))
+        meta = read_metadata(_weights(root, model))
         cal = Calibration.from_json(meta["calibration"]) if "calibration" in meta else None
         thr = cal.threshold if cal else 0.3
         left = _left_out(model)
@@ -216,8 +218,21 @@ def cmd_eval(args) -> None:
                 s = cal(s)
             p, r, _ = precision_recall_curve(s, tp, n)
             ax.plot(r, p, lw=2.0 if w in left else 0.8, label=w + mark)
-        groups = {"seen": [i for i in items if i.world not in left],
-                  "never seen": [i for i in items if i.world in left]}
+        what = set(model.removeprefix("no-").split("+")) if model != "all" else set()
+
+        def category(name: str | None, left=left, what=what) -> str:
+            w = WORLDS.get(name or "")
+            if w is None or name not in left:
+                return "seen worlds"
+            new_sc, new_st = w.scanner in what, w.style in what
+            return ("never seen: scanner + style" if new_sc and new_st
+                    else "never seen: scanner" if new_sc else "never seen: style")
+
+        groups: dict[str, list] = {}
+        for i in items:
+            groups.setdefault(category(i.world), []).append(i)
+        if left:
+            groups["never seen: all"] = [i for i in items if i.world in left]
         for g, sub in groups.items():
             if sub and sum(len(i.truth) for i in sub):
                 m = pooled_metrics(sub, threshold=thr, calibration=cal)

@@ -39,6 +39,7 @@ __all__ = [
     "GroundModel",
     "GroundAccumulator",
     "estimate_ground",
+    "ground_from_minima",
     "street_level_mask",
     "STREET_BELOW_M",
     "STREET_ABOVE_M",
@@ -225,17 +226,28 @@ class GroundAccumulator:
         cols = cells[:, 0] - c0
         raw = np.full((height, width), np.nan)
         raw[rows, cols] = self._zmin
-        empty = np.isnan(raw)
-        if empty.any():
-            idx = ndimage.distance_transform_edt(empty, return_distances=False, return_indices=True)
-            raw = raw[idx[0], idx[1]]
-        if self.window_cells > 1:
-            raw = ndimage.percentile_filter(
-                raw, self.percentile, size=self.window_cells, mode="nearest"
-            )
-        transform = Affine(self.cell_m, 0.0, c0 * self.cell_m, 0.0, -self.cell_m,
-                           (r1 + 1) * self.cell_m)
-        return GroundModel(RasterGrid(transform, height, width, None), raw)
+        return ground_from_minima(raw, int(c0), int(r1), cell_m=self.cell_m,
+                                  window_cells=self.window_cells, percentile=self.percentile)
+
+
+def ground_from_minima(
+    raw: np.ndarray, c0: int, r1: int, *, cell_m: float, window_cells: int, percentile: float
+) -> GroundModel:
+    """The :class:`GroundModel` of per-cell minima *raw* (NaN = empty cell), row 0 north.
+
+    *c0* is the integer x-cell index of column 0 and *r1* the y-cell index of row 0 (cells
+    are ``floor(xy / cell_m)``). Empty cells take the nearest measured value, then the
+    percentile filter of :class:`GroundAccumulator` runs.
+    """
+    height, width = raw.shape
+    empty = np.isnan(raw)
+    if empty.any():
+        idx = ndimage.distance_transform_edt(empty, return_distances=False, return_indices=True)
+        raw = raw[idx[0], idx[1]]
+    if window_cells > 1:
+        raw = ndimage.percentile_filter(raw, percentile, size=window_cells, mode="nearest")
+    transform = Affine(cell_m, 0.0, c0 * cell_m, 0.0, -cell_m, (r1 + 1) * cell_m)
+    return GroundModel(RasterGrid(transform, height, width, None), raw)
 
 
 def estimate_ground(xyz_m, **kwargs) -> GroundModel:

@@ -32,8 +32,10 @@ def detect(
     weights: str = typer.Option(
         "detector", "--weights", "-w", help="Weights file (.pt) or the shipped kind 'detector'."
     ),
-    score_threshold: float = typer.Option(
-        0.3, "--score-threshold", "-t", min=0.0, max=1.0, help="Drop detections scoring lower."
+    score_threshold: float | None = typer.Option(
+        None, "--score-threshold", "-t", min=0.0, max=1.0,
+        help="Drop detections scoring lower (default: the weights' calibrated threshold, "
+        "set for precision 0.95 on held-out worlds; 0.3 for uncalibrated weights).",
     ),
     crs: str | None = typer.Option(
         None, "--crs", help="CRS of tiles that lack one, e.g. EPSG:2226."

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,30 +26,44 @@ from torch.nn import functional as F
 
 from rampgis.bev.grid import RasterGrid
 from rampgis.bev.ground import GroundModel
+from rampgis.bev.onepass import NON_GROUND_CLASSES, render_lattice
 from rampgis.bev.patches import OVERLAP_M, PATCH_SIZE_M, iter_patches, patch_layout
 from rampgis.bev.render import BevImage, render_tile
 from rampgis.boxes import CROP_GROW_FRACTION, CROP_MIN_MARGIN_M, grow_box
+from rampgis.detect.calibrate import Calibration
 from rampgis.detect.decode import boxes_from_centres, boxes_from_mask, pixel_boxes_to_map
 from rampgis.detect.merge import Mosaic, border_taper, nms
 from rampgis.detect.model import RampNet, build_model
-from rampgis.errors import InputDataError
 from rampgis.io import PointTile, crs_units, file_crs, read_boxes
 
 __all__ = [
     "CROP_GROW_FRACTION",
     "CROP_MIN_MARGIN_M",
     "DETECTION_COLUMNS",
+    "RAW_SCORE_THRESHOLD",
     "Detector",
     "crop_detection",
     "crop_detections",
     "detect_patches",
     "detect_tile",
     "detections_frame",
+    "file_patches",
     "grow_box",
 ]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
+
+#: Logged (after the file name) when a tile has no usable intensity.
+NO_INTENSITY_MESSAGE = "no intensity: detecting from height and density only"
+#: Tiles with more points go through the bounded-memory two-pass streamer
+#: (:func:`~rampgis.bev.patches.iter_patches`) instead of the one-read lattice.
+MAX_ONE_READ_POINTS = 40_000_000
+#: Patches per network batch.
+BATCH_PATCHES = 16
+
+#: Default threshold on raw scores, for weights without a calibration.
+RAW_SCORE_THRESHOLD = 0.3
 
 DETECTION_COLUMNS: tuple[str, ...] = ("det_id", "source", "score", "ramp_id")
 """Attribute columns of the ``detections`` layer (plus ``geometry``)."""
@@ -97,17 +112,35 @@ class Detector:
 
     model: RampNet
     config: dict
+    calibration: Calibration | None = None
 
     @classmethod
     def load(cls, weights: str | os.PathLike = "detector") -> Detector:
-        """Load weights through :func:`rampgis.weights.load_weights` (sha256-checked)."""
+        """Load weights through :func:`rampgis.weights.load_weights` (sha256-checked),
+        with the score calibration of their metadata when it has one."""
         from rampgis.weights import load_weights
 
         state, meta = load_weights(weights, kind="detector")
         model = build_model(meta["config"])
         model.load_state_dict(state)
         model.eval()
-        return cls(model, dict(meta["config"]))
+        cal = meta.get("calibration")
+        return cls(model, dict(meta["config"]),
+                   Calibration.from_json(cal) if cal is not None else None)
+
+    @property
+    def default_threshold(self) -> float:
+        """The calibrated operating threshold, or :data:`RAW_SCORE_THRESHOLD` without a
+        calibration."""
+        if self.calibration is not None:
+            return float(self.calibration.threshold)
+        return RAW_SCORE_THRESHOLD
+
+    def scores(self, raw: np.ndarray, *, calibrated: bool = True) -> np.ndarray:
+        """Detection scores from the network's raw box scores (calibrated when it can)."""
+        if calibrated and self.calibration is not None:
+            return self.calibration(raw)
+        return np.asarray(raw, dtype=np.float64)
 
     @property
     def pixel_size_m(self) -> float:
@@ -177,7 +210,16 @@ class Detector:
         return {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in outs.items()}
 
 
+def _only_non_ground(classification: np.ndarray) -> bool:
+    present = np.flatnonzero(np.bincount(classification, minlength=1)).tolist()
+    return bool(present) and NON_GROUND_CLASSES.issuperset(present)
+
+
 def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[BevImage]:
+    if len(tile) and _only_non_ground(tile.classification):
+        log.warning("%s: only vegetation, building or noise points; nothing to detect",
+                    tile.source)
+        return []
     xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     pad = 1e-6 + (hi - lo == 0) * 0.5 * det.patch_px * det.pixel_size_m / tile.horizontal_unit_m
@@ -189,6 +231,8 @@ def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[B
         overlap_m=overlap_m,
         canvas_px=det.patch_px,
     )
+    if "intensity" in det.bands and (tile.intensity is None or not tile.intensity.any()):
+        log.warning("%s: %s", tile.source, NO_INTENSITY_MESSAGE)
     ground = GroundModel.from_points(tile.xyz_m, source=tile.source)
     full = render_tile(tile, lay.lattice, ground=ground, bands=det.bands)
     out = []
@@ -199,6 +243,53 @@ def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[B
             out.append(BevImage(bands.copy(), full.band_names, lay.patch_grid(i), tile.source,
                                 {**full.meta, "patch": i}))
     return out
+
+
+def _point_count(path) -> int | None:
+    try:
+        import laspy
+
+        with laspy.open(str(path)) as reader:
+            return int(reader.header.point_count)
+    except Exception:  # unreadable: the reader below raises the proper error
+        return None
+
+
+def file_patches(
+    path: str | os.PathLike,
+    det: Detector,
+    *,
+    overlap_m: float | None = None,
+    crs=None,
+    laz_backend=None,
+    timings: dict | None = None,
+) -> tuple[list[BevImage], object]:
+    """The non-empty BEV patches of a LAS/LAZ file for *det*, and the file's CRS.
+
+    One read of the file (:func:`rampgis.bev.onepass.render_lattice`), or the two-pass
+    streamer for tiles over :data:`MAX_ONE_READ_POINTS` points. A tile of only vegetation
+    / building / noise classes gives no patch; one without intensity logs
+    :data:`NO_INTENSITY_MESSAGE`. Seconds per stage go into *timings* when given.
+    """
+    overlap_m = det.overlap_m(overlap_m)
+    source = str(path)
+    n = _point_count(path)
+    if n is not None and n > MAX_ONE_READ_POINTS:
+        patches = list(iter_patches(path, crs=crs, patch_size_m=det.patch_m,
+                                    overlap_m=overlap_m, canvas_px=det.patch_px,
+                                    bands=det.bands))
+        return patches, (patches[0].crs if patches else None)
+    render = render_lattice(path, crs=crs, patch_size_m=det.patch_m, overlap_m=overlap_m,
+                            canvas_px=det.patch_px, bands=det.bands, laz_backend=laz_backend,
+                            warn_no_intensity=False)
+    if timings is not None:
+        timings.update(render.timings)
+    if render.reason is not None:
+        log.warning("%s: %s; nothing to detect", source, render.reason)
+        return [], render.crs
+    if not render.has_intensity and "intensity" in det.bands:
+        log.warning("%s: %s", source, NO_INTENSITY_MESSAGE)
+    return render.patches(), render.crs
 
 
 def _union_grid(patches: list[BevImage]) -> RasterGrid:
@@ -217,23 +308,29 @@ def detect_patches(
     patches: list[BevImage],
     det: Detector,
     *,
-    score_threshold: float = 0.3,
+    score_threshold: float | None = None,
+    calibrated: bool = True,
     decoder: str = "mask",
     overlap_m: float | None = None,
     tta: int = 1,
     mask_threshold: float = 0.4,
     relative: float = 0.0,
+    timings: dict | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Map boxes ``(n, 4)`` and scores of patches of one tile lattice, and the mosaic maps.
 
     Parameters as :func:`detect_tile`; *patches* are BEV images on one pixel lattice.
+    Seconds of the ``network`` and of ``merge`` (mosaic and decoding) go into *timings*
+    when given.
     """
     if decoder not in ("mask", "centre"):
         raise ValueError(f"decoder must be 'mask' or 'centre', got {decoder!r}")
     if not patches:
         return np.zeros((0, 4)), np.zeros(0), {}
+    t0 = time.perf_counter()
     images = np.stack([p.bands for p in patches])
-    pred = det.predict(images, tta=tta)
+    pred = det.predict(images, tta=tta, batch_size=BATCH_PATCHES)
+    t1 = time.perf_counter()
     grid = _union_grid(patches)
     mosaic = Mosaic(grid, {"mask": 1, "heat": 1, "size": 2})
     margin = int(round(0.5 * det.overlap_m(overlap_m) / det.pixel_size_m))
@@ -249,10 +346,15 @@ def detect_patches(
                                               pixel_size_m=det.pixel_size_m)
         keep = nms(boxes_px, scores, iou_threshold=0.3)
         boxes_px, scores = boxes_px[keep], scores[keep]
+    scores = det.scores(scores, calibrated=calibrated)
+    if score_threshold is None:
+        score_threshold = det.default_threshold if calibrated else RAW_SCORE_THRESHOLD
     keep = scores >= score_threshold
     boxes = pixel_boxes_to_map(boxes_px[keep], grid)
     scores = scores[keep]
     order = np.argsort(-scores, kind="stable")
+    if timings is not None:
+        timings.update(network=t1 - t0, merge=time.perf_counter() - t1)
     return boxes[order], scores[order], {"grid": grid, **maps}
 
 
@@ -286,13 +388,15 @@ def detect_tile(
     path_or_tile: str | os.PathLike | PointTile,
     *,
     weights: str | os.PathLike | Detector = "detector",
-    score_threshold: float = 0.3,
+    score_threshold: float | None = None,
+    calibrated: bool = True,
     crs=None,
     decoder: str = "mask",
     overlap_m: float | None = None,
     tta: int = 1,
     mask_threshold: float = 0.4,
     relative: float = 0.0,
+    timings: dict | None = None,
 ):
     """Detect ramps in one tile.
 
@@ -304,7 +408,11 @@ def detect_tile(
         Weights file, a shipped kind name (``"detector"``), or a loaded :class:`Detector`
         (reuse one across tiles).
     score_threshold
-        Detections scoring lower are dropped.
+        Detections scoring lower are dropped; default the weights' calibrated threshold
+        (chosen for precision 0.95 on held-out worlds), or 0.3 on raw scores.
+    calibrated
+        Report calibrated scores when the weights carry a calibration (``False``: the
+        network's raw box scores, as calibration is fitted on).
     crs
         Overrides the file's CRS (paths only).
     decoder
@@ -322,6 +430,14 @@ def detect_tile(
     relative
         Box from the pixels at or above this fraction of each component's peak
         probability (``"mask"`` decoder; 0 = the whole component).
+    timings
+        When given, filled with seconds per stage (``read``, ``ground``, ``bands``,
+        ``encode``, ``network``, ``merge``; files only for the first four).
+
+    A file is read once (:func:`file_patches`). A tile without intensity is detected from
+    its height and density (the intensity band repeats the height band, as in training)
+    with a warning; a tile of only vegetation, building or noise classes gives no
+    detection.
 
     Returns
     -------
@@ -342,22 +458,12 @@ def detect_tile(
         source, out_crs = tile.source, tile.crs
     else:
         source = str(path_or_tile)
-        patches = list(
-            iter_patches(
-                path_or_tile,
-                crs=crs,
-                patch_size_m=det.patch_m,
-                overlap_m=overlap_m,
-                canvas_px=det.patch_px,
-                bands=det.bands,
-            )
-        )
-        if not patches:
-            raise InputDataError(f"{source}: no street-level points to detect ramps in")
-        out_crs = patches[0].crs
+        patches, out_crs = file_patches(path_or_tile, det, overlap_m=overlap_m, crs=crs,
+                                        timings=timings)
     boxes, scores, _ = detect_patches(
-        patches, det, score_threshold=score_threshold, decoder=decoder, overlap_m=overlap_m,
-        tta=tta, mask_threshold=mask_threshold, relative=relative,
+        patches, det, score_threshold=score_threshold, calibrated=calibrated,
+        decoder=decoder, overlap_m=overlap_m,
+        tta=tta, mask_threshold=mask_threshold, relative=relative, timings=timings,
     )
     log.info("%s: %d detection(s) over %d patch(es)", source, len(boxes), len(patches))
     return detections_frame(boxes, scores, source=source, crs=out_crs)

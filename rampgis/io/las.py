@@ -56,7 +56,9 @@ def _name(source: PathOrFile) -> str:
     return getattr(source, "name", "<stream>")
 
 
-def _open(source: PathOrFile) -> laspy.LasReader:
+def _open(source: PathOrFile, **open_kwargs) -> laspy.LasReader:
+    """Open *source* for reading; *open_kwargs* go to :func:`laspy.open`
+    (``laz_backend``, ``decompression_selection``)."""
     name = _name(source)
     if isinstance(source, (str, os.PathLike)):
         p = Path(source)
@@ -67,7 +69,9 @@ def _open(source: PathOrFile) -> laspy.LasReader:
         if p.stat().st_size == 0:
             raise LasReadError(f"{name}: the file is empty (0 bytes); re-export it")
     try:
-        return laspy.open(source if not isinstance(source, os.PathLike) else str(source))
+        return laspy.open(
+            source if not isinstance(source, os.PathLike) else str(source), **open_kwargs
+        )
     except _READ_ERRORS as exc:
         raise LasReadError(
             f"{name}: not a readable LAS/LAZ file ({exc}); check that it is LAS 1.2-1.4 or LAZ "

@@ -124,6 +124,14 @@ def _weights_sha(weights: str, kind: str) -> str:
     return sha256_file(p) if p != shipped_path(kind) else SHIPPED[kind]
 
 
+def _detector_calibration(weights: str) -> dict | None:
+    """The score calibration stored with the detector weights (``None`` without one)."""
+    from rampgis.weights import read_metadata, shipped_path
+
+    path = shipped_path("detector") if weights == "detector" else Path(weights)
+    return read_metadata(path).get("calibration")
+
+
 def run_meta(options: RunOptions, output: Path) -> dict:
     """The run's metadata for the writer: rules, weights, version, parameters, stages."""
     from rampgis import __version__
@@ -142,8 +150,15 @@ def run_meta(options: RunOptions, output: Path) -> dict:
                  "eps_m": options.cluster_eps_m, "cell_m": CLUSTER_CELL_M,
                  "min_area_m2": MIN_RAMP_AREA_M2}, crop]
     else:
+        cal = _detector_calibration(options.weights_detector)
+        thr = options.score_threshold
+        if thr is None:
+            thr = cal["threshold"] if cal is not None else 0.3
         find = [{"type": "rampgis.detect", "weights": options.weights_detector,
-                 "sha256": det_sha, "score_threshold": options.score_threshold}, crop,
+                 "sha256": det_sha, "score_threshold": thr,
+                 "calibration": None if cal is None else {
+                     k: cal[k] for k in ("method", "raw", "calibrated", "threshold")}},
+                crop,
                 {"type": "rampgis.segment", "weights": options.weights_segmenter,
                  "sha256": seg_sha}]
     stages = [

@@ -61,8 +61,9 @@ class RunOptions:
         Take ramps from classification codes 120-125 instead of the models.
     weights_detector, weights_segmenter : str
         Weights files or the shipped kinds.
-    score_threshold : float
-        Detections scoring lower are dropped.
+    score_threshold : float or None
+        Detections scoring lower are dropped (``None``: the detector's calibrated
+        threshold).
     grow, min_margin_m : float
         Crop growth per side (fraction of the box, and at least this many metres); the
         defaults are :data:`rampgis.boxes.CROP_GROW_FRACTION` and
@@ -78,7 +79,7 @@ class RunOptions:
     labels_from_classification: bool = False
     weights_detector: str = "detector"
     weights_segmenter: str = "segmenter"
-    score_threshold: float = 0.3
+    score_threshold: float | None = None
     grow: float = CROP_GROW_FRACTION
     min_margin_m: float = CROP_MIN_MARGIN_M
     cluster_eps_m: float = CLUSTER_EPS_M

@@ -29,6 +29,7 @@ __all__ = [
     "load_weights",
     "read_metadata",
     "save_weights",
+    "set_calibration",
     "sha256_file",
     "shipped_path",
 ]
@@ -137,6 +138,27 @@ def read_metadata(path: str | os.PathLike) -> dict:
     if not isinstance(meta, dict) or "sha256" not in meta or "kind" not in meta:
         raise WeightsError(f"{meta_path}: metadata lacks 'kind' or 'sha256'")
     return meta
+
+
+def set_calibration(path: str | os.PathLike, calibration: dict | None) -> Path:
+    """Store (or, with ``None``, remove) a score calibration in a weights file's metadata.
+
+    The ``.pt`` file and its sha256 are unchanged: a calibration maps the network's raw
+    scores, it is not part of the network.
+    """
+    meta = read_metadata(path)
+    if calibration is None:
+        meta.pop("calibration", None)
+    else:
+        meta["calibration"] = dict(calibration)
+    meta_path = _meta_path(Path(path))
+    tmp = meta_path.with_suffix(".json.tmp")
+    try:
+        tmp.write_text(json.dumps(meta, indent=1) + "\n")
+        os.replace(tmp, meta_path)
+    except OSError as exc:
+        raise WeightsError(f"{meta_path}: cannot write ({exc})") from exc
+    return meta_path
 
 
 def _resolve(path_or_kind: str | os.PathLike, kind: str) -> tuple[Path, str | None]:
