@@ -1,4 +1,4 @@
-"""Ramp detector accuracy and speed: held-out synthetic tiles and the 21 real crops.
+"""Ramp detector accuracy and speed: held-out synthetic tiles and the 26 real crops.
 
 Synthetic: every ``tile_*_unlabeled.laz`` under ``--heldout`` (seeds never trained on);
 truth = the tight box of each ramp's 120-123 points in the *labeled* twin tile (ramps split
@@ -35,8 +35,9 @@ import torch
 
 from rampgis.bev.patches import iter_patches
 from rampgis.detect import Detector, detect_patches
-from rampgis.detect.data import DETECT_CODES, ramp_instances
+from rampgis.detect.data import DETECT_CODES
 from rampgis.detect.metrics import box_iou, evaluate_many
+from rampgis.evaluate.detection import truth_boxes
 from rampgis.evaluate.splits import default_real_dir, real_split
 from rampgis.io import read_tile
 
@@ -44,36 +45,10 @@ AP_FLOOR = 0.05
 
 
 def _truth_boxes(labeled: Path, min_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-ramp 120-123 extents (CRS) of a labeled tile, and whether each ramp is whole.
-
-    A ramp is *whole* when its truth outline lies inside the tile's extent; otherwise the
-    tile edge cuts it and the box is the extent of the part in this tile (a fragment).
-    """
-    tile = read_tile(labeled)
-    xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
-    is_ramp = np.isin(tile.classification, DETECT_CODES)
-    outlines, bounds = [], np.zeros((0, 4))
-    truth_gpkg = labeled.parent / "truth.gpkg"
-    if truth_gpkg.exists():
-        import geopandas as gpd
-
-        frame = gpd.read_file(truth_gpkg)
-        outlines = [np.asarray(g.exterior.coords) for g in frame.geometry]
-        bounds = np.array([g.bounds for g in frame.geometry]).reshape(-1, 4)
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    pts = xy[is_ramp]
-    if not len(pts):
-        return np.zeros((0, 4)), np.zeros(0, bool)
-    ids = ramp_instances(pts, outlines or None)
-    boxes, whole = [], []
-    for k in np.unique(ids):
-        p = pts[ids == k]
-        if len(p) >= min_points:
-            boxes.append([*p.min(axis=0), *p.max(axis=0)])
-            b = bounds[k - 1] if len(bounds) else np.r_[lo, hi]
-            whole.append(bool(b[0] >= lo[0] and b[1] >= lo[1] and b[2] <= hi[0]
-                              and b[3] <= hi[1]))
-    return np.asarray(boxes).reshape(-1, 4), np.asarray(whole, bool)
+    """Per-ramp 120-123 extents (CRS) of a labeled tile, and whether each ramp is whole
+    (its truth outline inside the tile; otherwise the tile edge cuts it: a fragment)."""
+    boxes, whole, _ = truth_boxes(labeled, min_points)
+    return boxes, whole
 
 
 def _ignore_fragments(boxes, scores, truth, whole):
@@ -102,8 +77,12 @@ def _run(patches, det, cfg: str, thr: float):
     tta = int(parts[1]) if len(parts) > 1 else 1
     mthr = float(parts[2]) if len(parts) > 2 else 0.4
     rel = float(parts[3]) if len(parts) > 3 else 0.0
-    return detect_patches(patches, det, score_threshold=thr, decoder=decoder, tta=tta,
-                          mask_threshold=mthr, relative=rel)
+    boxes, raw, maps = detect_patches(patches, det, score_threshold=AP_FLOOR,
+                                      calibrated=False, decoder=decoder, tta=tta,
+                                      mask_threshold=mthr, relative=rel)
+    scores = det.scores(raw)  # calibrated when the weights carry a calibration
+    keep = scores >= thr
+    return boxes[keep], scores[keep], maps
 
 
 def bench_synthetic(det, heldout: Path, thr: float, min_points: int, decoders) -> dict:
@@ -119,7 +98,7 @@ def bench_synthetic(det, heldout: Path, thr: float, min_points: int, decoders) -
         t0 = time.perf_counter()
         patches = _patches(p, det)
         for d in decoders:
-            boxes, scores, _ = _run(patches, det, d, AP_FLOOR)
+            boxes, scores, _ = _run(patches, det, d, -np.inf)
             if d == decoders[0]:
                 times.append((time.perf_counter() - t0, len(patches)))
             per[d]["all"].append((boxes, scores, truth))
@@ -128,7 +107,7 @@ def bench_synthetic(det, heldout: Path, thr: float, min_points: int, decoders) -
               f"the tile edge), {len(patches)} patches, {times[-1][0]:.1f} s", flush=True)
     print(f"\nSynthetic held-out tiles ({len(tiles)}): {n_whole} whole ramps + {n_frag} parts "
           f"cut by a tile edge (>= {min_points} points); truth = extent of 120-123 points; "
-          f"operating threshold {thr}, AP over score >= {AP_FLOOR}")
+          f"operating threshold {thr:.3f}, AP over raw score >= {AP_FLOOR}")
     print(f"{'decoder[:tta[:thr]] / truth':<34} {'truth':>5} {'dets':>5} {'recall':>7} "
           f"{'prec':>7} {'AP@0.5':>7} {'mIoU':>6}")
     out = {}
@@ -148,9 +127,9 @@ def bench_synthetic(det, heldout: Path, thr: float, min_points: int, decoders) -
     return out
 
 
-def bench_real(det, real_dir: Path, thr: float, decoders) -> dict:
-    paths = sorted(real_dir.glob("*.las"))
-    _, held = real_split(paths)
+def bench_real(det, real_dirs: list[Path], thr: float, decoders) -> dict:
+    paths = sorted(p for d in real_dirs for p in d.glob("*.las"))
+    trained = set(real_split(sorted(real_dirs[0].glob("*.las")))[0])
     rows = {d: [] for d in decoders}
     for p in paths:
         tile = read_tile(p)
@@ -163,7 +142,7 @@ def bench_real(det, real_dir: Path, thr: float, decoders) -> dict:
             iou = box_iou(boxes, truth)[:, 0] if len(boxes) else np.zeros(0)
             found = bool((iou >= 0.5).any())
             n_false = int(len(boxes) - (1 if found else 0))
-            rows[d].append({"crop": p.stem, "heldout": p.stem in held, "found": found,
+            rows[d].append({"crop": p.stem, "heldout": p.stem not in trained, "found": found,
                             "best_iou": float(iou.max()) if len(iou) else 0.0,
                             "n_det": len(boxes), "false": n_false,
                             "score": float(scores.max()) if len(scores) else 0.0})
@@ -215,9 +194,11 @@ def main() -> None:
     ap.add_argument("--weights", default="detector")
     ap.add_argument("--heldout", type=Path, required=True,
                     help="folder of held-out `rampgis synth` scenes")
-    ap.add_argument("--real", type=Path, default=default_real_dir(),
-                    help="real labeled crops (default: $RAMPGIS_REAL_DATA or ../shared/...)")
-    ap.add_argument("--score-threshold", type=float, default=0.3)
+    ap.add_argument("--real", type=Path, action="append", default=None,
+                    help="folders of real labeled crops (default: $RAMPGIS_REAL_DATA or "
+                    "../shared/data/real_ramps, and real_measured beside it)")
+    ap.add_argument("--score-threshold", type=float, default=None,
+                    help="operating threshold (default: the weights' calibrated one, else 0.3)")
     ap.add_argument("--min-points", type=int, default=200)
     ap.add_argument("--decoders", default="mask:1:0.4,centre:1,mask:8:0.4,centre:8",
                     help="Comma list of decoder[:tta[:mask_threshold]], first = timed.")
@@ -226,6 +207,11 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     det = Detector.load(args.weights)
+    if args.score_threshold is None:
+        args.score_threshold = det.default_threshold
+    if args.real is None:
+        base = default_real_dir()
+        args.real = [d for d in (base, base.parent / "real_measured") if d.is_dir()]
     decoders = tuple(args.decoders.split(","))
     res = {"speed": bench_speed(det)}
     if args.heldout.is_dir():
@@ -233,7 +219,7 @@ def main() -> None:
                                            args.min_points, decoders)
         print(f"end-to-end: {res['synthetic']['tile_s_mean']:.1f} s per 60-m tile "
               f"({res['synthetic']['patches_per_tile']:.0f} patches)")
-    if args.real.is_dir():
+    if args.real and all(d.is_dir() for d in args.real):
         res["real"] = bench_real(det, args.real, args.score_threshold, decoders)
     if args.json:
         args.json.write_text(json.dumps(res, indent=1) + "\n")

@@ -83,15 +83,24 @@ def cmd_data(args) -> None:
     print(f"{len(jobs)} scenes in {time.perf_counter() - t0:.0f} s")
 
 
-def _left_out(model: str) -> tuple[str, ...]:
-    """World names a model never sees: ``all`` none, ``no-A+B`` every world whose scanner
-    or style is A or B."""
+def _unseen(model: str) -> set[str]:
+    """Scanner models and styles a model never trained on: ``all`` none, ``no-A+B`` A and
+    B, ``old`` (the detector trained on the default generator only) every scanner but
+    the MX9 pair and every style but suburban."""
     if model == "all":
-        return ()
+        return set()
+    if model == "old":
+        return (set(SCANNER_MODELS) | set(STYLES)) - {"mx9_x_pair", "suburban"}
     what = set(model.removeprefix("no-").split("+"))
     known = set(SCANNER_MODELS) | set(STYLES)
     if not model.startswith("no-") or not what <= known:
-        raise SystemExit(f"unknown model {model!r}: all or no-<scanner|style>[+<...>]")
+        raise SystemExit(f"unknown model {model!r}: all, old or no-<scanner|style>[+<...>]")
+    return what
+
+
+def _left_out(model: str) -> tuple[str, ...]:
+    """World names a model never saw (a world is unseen when its scanner or style is)."""
+    what = _unseen(model)
     return tuple(sorted(n for n, w in WORLDS.items() if {w.scanner, w.style} & what))
 
 
@@ -108,9 +117,22 @@ def _weights(root: Path, model: str) -> Path:
     return root / "models" / f"detector-{model}.pt"
 
 
+def cmd_prerender(args) -> None:
+    """Pre-render the train scenes into the shared cache (part *k* of *n*)."""
+    from rampgis.detect.sampler import load_sources
+    from rampgis.evaluate.splits import default_real_dir
+
+    root = Path(args.root)
+    dirs = _dirs(root, "train", ())[args.part::args.of]
+    real = default_real_dir() if args.part == 0 else None
+    load_sources(dirs, real_dir=real, cache_dir=root / "cache", pixel_m=0.1, progress=True)
+
+
 def cmd_train(args) -> None:
     import torch
 
+    from rampgis.detect.augment import AugmentConfig
+    from rampgis.detect.sampler import SamplerConfig
     from rampgis.detect.train import train_detector
     from rampgis.evaluate.splits import default_real_dir
 
@@ -120,8 +142,10 @@ def cmd_train(args) -> None:
     out = _weights(root, args.model)
     print(f"train {args.model}: {len(dirs)} scenes -> {out}", flush=True)
     real = default_real_dir() if args.real else None
+    sampler = SamplerConfig(augment=AugmentConfig(p_drop_intensity=0.1))
     m = train_detector(data_dirs=dirs, real_dir=real, out_path=out, seed=args.seed,
-                       steps=args.steps, cache_dir=root / "cache", progress=True)
+                       steps=args.steps, cache_dir=root / "cache", progress=True,
+                       sampler=sampler)
     print(json.dumps(m.get("final_loss", {})), m.get("wall_s"))
 
 
@@ -218,7 +242,7 @@ def cmd_eval(args) -> None:
                 s = cal(s)
             p, r, _ = precision_recall_curve(s, tp, n)
             ax.plot(r, p, lw=2.0 if w in left else 0.8, label=w + mark)
-        what = set(model.removeprefix("no-").split("+")) if model != "all" else set()
+        what = _unseen(model)
 
         def category(name: str | None, left=left, what=what) -> str:
             w = WORLDS.get(name or "")
@@ -265,6 +289,11 @@ def main() -> None:
     p.add_argument("root")
     p.add_argument("--jobs", type=int, default=2)
     p.set_defaults(func=cmd_data)
+    p = sub.add_parser("prerender", help="fill the raster cache (run parts in parallel)")
+    p.add_argument("root")
+    p.add_argument("--part", type=int, default=0)
+    p.add_argument("--of", type=int, default=1)
+    p.set_defaults(func=cmd_prerender)
     p = sub.add_parser("train", help="train one model")
     p.add_argument("root")
     p.add_argument("--model", default="all")

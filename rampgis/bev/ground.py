@@ -195,6 +195,23 @@ class GroundAccumulator:
                 "(e.g. pdal translate with a filters.range on X, Y, Z)"
             )
         cells = np.floor(xyz[:, :2] / self.cell_m).astype(np.int64)
+        lo, hi = cells.min(axis=0), cells.max(axis=0)
+        if self.n_cells:
+            old = _key_cells(self._keys)
+            lo, hi = np.minimum(lo, old.min(axis=0)), np.maximum(hi, old.max(axis=0))
+        w, h = (hi - lo + 1).tolist()
+        if w * h <= max(4 * (len(cells) + self.n_cells), 1 << 16):
+            # a dense cell grid: minima without sorting the points
+            zmin = np.full(w * h, np.inf)
+            np.minimum.at(zmin, (cells[:, 1] - lo[1]) * w + (cells[:, 0] - lo[0]), xyz[:, 2])
+            if self.n_cells:
+                np.minimum.at(zmin, (old[:, 1] - lo[1]) * w + (old[:, 0] - lo[0]), self._zmin)
+            occ = np.flatnonzero(np.isfinite(zmin))
+            occ_cells = np.column_stack([occ % w + lo[0], occ // w + lo[1]])
+            keys = _cell_keys(occ_cells)
+            order = np.argsort(keys)
+            self._keys, self._zmin = keys[order], zmin[occ][order]
+            return
         keys = np.concatenate([self._keys, _cell_keys(cells)])
         z = np.concatenate([self._zmin, xyz[:, 2]])
         uniq, inverse = np.unique(keys, return_inverse=True)

@@ -40,6 +40,9 @@ class AugmentConfig:
     height_offset_m: float = 0.04
     max_occluders: int = 3
     occluder_m: tuple[float, float] = (0.4, 4.0)
+    #: Probability that a patch is encoded as from a file without intensity (the
+    #: intensity band then repeats the height band, as at inference).
+    p_drop_intensity: float = 0.0
 
 
 @dataclass
@@ -219,6 +222,9 @@ def encode_patch(
     count, t_sum, h_sum = ps.count.copy(), ps.t_sum.copy(), ps.h_sum.copy()
     n_px = count.shape[0]
     lo, hi, gamma = 0.0, 1.0, 1.0
+    has_i = ps.has_intensity
+    if aug is not None and aug.p_drop_intensity > 0 and rng.random() < aug.p_drop_intensity:
+        has_i = False
     if aug is not None:
         for _ in range(rng.integers(0, aug.max_occluders + 1)):
             w, h = rng.uniform(*aug.occluder_m, size=2) / pixel_m
@@ -234,9 +240,9 @@ def encode_patch(
         h_sum = h_sum + rng.uniform(-aug.height_offset_m, aug.height_offset_m) * count
     grid = RasterGrid.from_bounds(0.0, 0.0, n_px * pixel_m, n_px * pixel_m, shape=count.shape)
     counts_i = np.rint(count).astype(np.int64)
-    sums = BandSums(grid, counts_i, t_sum if ps.has_intensity else None, h_sum)
+    sums = BandSums(grid, counts_i, t_sum if has_i else None, h_sum)
     img = encode_bands(sums, intensity_range=(lo, hi), bands=bands).bands
-    if gamma != 1.0 and "intensity" in bands and ps.has_intensity:
+    if gamma != 1.0 and "intensity" in bands and has_i:
         k = bands.index("intensity")
         band = img[k].astype(np.float64)
         nz = band > 0
