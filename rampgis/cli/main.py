@@ -24,6 +24,7 @@ SUBCOMMAND_MODULES = (
     "rampgis.cli.segment",
     "rampgis.cli.measure",
     "rampgis.cli.train",
+    "rampgis.cli.calibrate",
     "rampgis.cli.compare",
     "rampgis.cli.assess",
     "rampgis.cli.demo",

@@ -21,14 +21,22 @@ True
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from rampgis.errors import InputDataError
 
-__all__ = ["Calibration", "fit_calibration", "precision_recall_curve", "RANK_SLOPE"]
+__all__ = [
+    "Calibration",
+    "RANK_SLOPE",
+    "calibrate_weights",
+    "fit_calibration",
+    "precision_recall_curve",
+]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -168,3 +176,55 @@ def fit_calibration(
     meta = {"n_detections": int(len(s)), "n_true": int(y.sum()), **(info or {})}
     return Calibration(tuple(float(v) for v in knots), tuple(float(v) for v in cal),
                        threshold=threshold, target_precision=float(target_precision), info=meta)
+
+
+def calibrate_weights(
+    weights: str | os.PathLike,
+    data_dirs,
+    *,
+    target_precision: float = 0.95,
+    score_floor: float = 0.05,
+    progress: bool = False,
+) -> Calibration:
+    """Fit the calibration of a detector weights file on held-out labeled scenes and
+    store it in the file's JSON metadata (the ``.pt`` and its sha256 are unchanged).
+
+    Parameters
+    ----------
+    weights
+        A detector ``.pt`` file (not the shipped kind name: recalibrate a copy).
+    data_dirs
+        ``rampgis synth`` folders (or folders of them) the model never trained on; each
+        unlabeled tile is detected at *score_floor* and matched to its labeled twin.
+    target_precision
+        Precision the default threshold is chosen for.
+
+    Raises
+    ------
+    InputDataError
+        No tiles, or no true or no false detection on them.
+    WeightsError
+        Unreadable weights or metadata.
+    """
+    from rampgis.detect.infer import Detector
+    from rampgis.evaluate.detection import detect_scene, matched_scores, scene_tiles
+    from rampgis.weights import set_calibration
+
+    path = Path(weights)
+    tiles = [t for d in data_dirs for t in scene_tiles(d)]
+    if not tiles:
+        raise InputDataError(
+            f"no tile_*_unlabeled.laz under {', '.join(map(str, data_dirs))}; give "
+            "`rampgis synth` folders"
+        )
+    det = Detector.load(path)
+    items = detect_scene(tiles, det, score_floor=score_floor, progress=progress)
+    scores, is_tp, n_truth = matched_scores(items)
+    info = {"tiles": len(tiles), "n_truth": int(n_truth),
+            "worlds": sorted({i.world for i in items if i.world}),
+            "score_floor": float(score_floor)}
+    cal = fit_calibration(scores, is_tp, target_precision=target_precision, info=info)
+    set_calibration(path, cal.to_json())
+    log.info("%s: calibrated on %d tiles (%d detections); threshold %.3f", path, len(tiles),
+             len(scores), cal.threshold)
+    return cal
