@@ -147,6 +147,25 @@ def cmd_train(args) -> None:
                        steps=args.steps, cache_dir=root / "cache", progress=True,
                        sampler=sampler)
     print(json.dumps(m.get("final_loss", {})), m.get("wall_s"))
+    record_worlds(out, dirs)
+
+
+def record_worlds(weights: Path, dirs: list[Path]) -> None:
+    """Add the training worlds (from each scene's ramps.json) to the weights' metadata."""
+    from rampgis.weights import read_metadata, update_metadata
+
+    worlds = sorted({json.loads((d / "ramps.json").read_text()).get("world") or "default"
+                     for d in dirs})
+    training = dict(read_metadata(weights)["training"])
+    training["worlds"] = {
+        "names": worlds,
+        "scanner_models": sorted({WORLDS[w].scanner for w in worlds if w in WORLDS}),
+        "street_styles": sorted({WORLDS[w].style for w in worlds if w in WORLDS}),
+        "scenes": len(dirs),
+        "generator": "bench/bench_worlds.py data (rampgis.synth.worlds), seeds "
+                     f"{SPLITS['train'][0]}+",
+    }
+    update_metadata(weights, {"training": training})
 
 
 def _detector(path: Path):

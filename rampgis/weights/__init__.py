@@ -31,6 +31,7 @@ __all__ = [
     "save_weights",
     "set_calibration",
     "sha256_file",
+    "update_metadata",
     "shipped_path",
 ]
 
@@ -140,17 +141,20 @@ def read_metadata(path: str | os.PathLike) -> dict:
     return meta
 
 
-def set_calibration(path: str | os.PathLike, calibration: dict | None) -> Path:
-    """Store (or, with ``None``, remove) a score calibration in a weights file's metadata.
+def update_metadata(path: str | os.PathLike, changes: dict) -> Path:
+    """Set top-level fields of a weights file's JSON metadata (``None`` removes one).
 
-    The ``.pt`` file and its sha256 are unchanged: a calibration maps the network's raw
-    scores, it is not part of the network.
+    ``kind`` and ``sha256`` cannot be changed: they describe the ``.pt`` file, which this
+    never touches.
     """
+    if {"kind", "sha256"} & set(changes):
+        raise WeightsError(f"{path}: 'kind' and 'sha256' describe the .pt file; retrain instead")
     meta = read_metadata(path)
-    if calibration is None:
-        meta.pop("calibration", None)
-    else:
-        meta["calibration"] = dict(calibration)
+    for key, value in changes.items():
+        if value is None:
+            meta.pop(key, None)
+        else:
+            meta[key] = value
     meta_path = _meta_path(Path(path))
     tmp = meta_path.with_suffix(".json.tmp")
     try:
@@ -159,6 +163,16 @@ def set_calibration(path: str | os.PathLike, calibration: dict | None) -> Path:
     except OSError as exc:
         raise WeightsError(f"{meta_path}: cannot write ({exc})") from exc
     return meta_path
+
+
+def set_calibration(path: str | os.PathLike, calibration: dict | None) -> Path:
+    """Store (or, with ``None``, remove) a score calibration in a weights file's metadata.
+
+    The ``.pt`` file and its sha256 are unchanged: a calibration maps the network's raw
+    scores, it is not part of the network.
+    """
+    return update_metadata(path, {"calibration": None if calibration is None
+                                  else dict(calibration)})
 
 
 def _resolve(path_or_kind: str | os.PathLike, kind: str) -> tuple[Path, str | None]:

@@ -85,3 +85,21 @@ def test_unknown_kind_and_absent_shipped(monkeypatch, tmp_path):
     monkeypatch.setattr(w, "SHIPPED", {})
     with pytest.raises(WeightsError, match="rampgis train detector"):
         w.load_weights("detector", kind="detector")
+
+
+def test_metadata_updates_keep_the_file_and_refuse_its_identity(saved):
+    _, path = saved
+    digest = w.sha256_file(path)
+    w.update_metadata(path, {"note": "x"})
+    w.set_calibration(path, {"threshold": 0.5})
+    meta = w.read_metadata(path)
+    assert meta["note"] == "x" and meta["calibration"] == {"threshold": 0.5}
+    w.set_calibration(path, None)
+    w.update_metadata(path, {"note": None})
+    meta = w.read_metadata(path)
+    assert "calibration" not in meta and "note" not in meta
+    assert w.sha256_file(path) == digest
+    w.load_weights(path, kind=meta["kind"])  # still loads: the hash is untouched
+    for key in ("kind", "sha256"):
+        with pytest.raises(WeightsError, match="describe the .pt file"):
+            w.update_metadata(path, {key: "y"})
