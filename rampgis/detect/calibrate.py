@@ -7,8 +7,9 @@ regression of "is a true ramp" on the raw score (scikit-learn's
 :class:`~sklearn.isotonic.IsotonicRegression`), made strictly increasing so it never
 reorders two detections (the AP is unchanged), and picks the operating threshold: the
 lowest calibrated score at which the detections kept reach the target precision on that
-split. :class:`Calibration` stores the piecewise-linear map as two short lists (it goes
-into the weights' JSON metadata) and applies it with :func:`numpy.interp`.
+split, and never below even odds (a calibrated 0.5). :class:`Calibration` stores the
+piecewise-linear map as two short lists (it goes into the weights' JSON metadata) and
+applies it with :func:`numpy.interp`.
 
 >>> cal = fit_calibration([0.1, 0.2, 0.3, 0.6, 0.7, 0.9], [0, 0, 1, 0, 1, 1],
 ...                       target_precision=0.9)
@@ -129,6 +130,7 @@ def fit_calibration(
     is_tp: Sequence[bool],
     *,
     target_precision: float = 0.95,
+    min_probability: float = 0.5,
     info: dict | None = None,
 ) -> Calibration:
     """Fit the isotonic map and the threshold on matched held-out detections.
@@ -140,7 +142,11 @@ def fit_calibration(
     is_tp
         Whether each matched a truth ramp (IoU >= 0.5, each truth at most once).
     target_precision
-        The threshold is the lowest calibrated score whose kept detections reach it.
+        The threshold is the lowest calibrated score whose kept detections reach it...
+    min_probability
+        ... and never below this calibrated score (a detection is kept only when it is at
+        least this likely to be a ramp): on a small split a few false boxes below many
+        true ones would otherwise pull the threshold down to them.
 
     Raises
     ------
@@ -168,12 +174,13 @@ def fit_calibration(
     prec, _, c_sorted = precision_recall_curve(c_scores, y, int(y.sum()))
     ok = np.flatnonzero(prec >= target_precision)
     if len(ok):  # the lowest threshold whose kept detections reach the target
-        threshold = float(c_sorted[int(ok.max())])
+        threshold = max(float(c_sorted[int(ok.max())]), float(min_probability))
     else:
         threshold = float(c_sorted[0])
         log.warning("calibration: precision %.2f is never reached; threshold at the top score",
                     target_precision)
-    meta = {"n_detections": int(len(s)), "n_true": int(y.sum()), **(info or {})}
+    meta = {"n_detections": int(len(s)), "n_true": int(y.sum()),
+            "min_probability": float(min_probability), **(info or {})}
     return Calibration(tuple(float(v) for v in knots), tuple(float(v) for v in cal),
                        threshold=threshold, target_precision=float(target_precision), info=meta)
 

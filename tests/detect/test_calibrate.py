@@ -79,3 +79,17 @@ def test_precision_recall_curve_by_hand():
     assert sc.tolist() == [0.9, 0.7, 0.5, 0.2]
     assert p.tolist() == [1.0, 1.0, 2 / 3, 0.5]
     assert r.tolist() == pytest.approx([1 / 3, 2 / 3, 2 / 3, 2 / 3])
+
+
+def test_few_false_boxes_under_many_true_ones_do_not_pull_the_threshold_down():
+    # 50 true boxes at 0.5-0.9, two false ones at 0.26 and 0.30: keeping all 52 would
+    # still be 96 % precise, but the false ones are never even odds
+    rng = np.random.default_rng(4)
+    s = np.r_[rng.uniform(0.5, 0.9, 50), 0.26, 0.30]
+    y = np.r_[np.ones(50, bool), False, False]
+    cal = fit_calibration(s, y, target_precision=0.95)
+    assert cal.threshold >= 0.5
+    kept = cal(s) >= cal.threshold
+    assert kept[:50].all() and not kept[50:].any()
+    loose = fit_calibration(s, y, target_precision=0.95, min_probability=0.0)
+    assert (loose(s) >= loose.threshold).sum() == 52
