@@ -42,7 +42,7 @@ class AugmentConfig:
     occluder_m: tuple[float, float] = (0.4, 4.0)
     #: Probability that a patch is encoded as from a file without intensity (the
     #: intensity band then repeats the height band, as at inference).
-    p_drop_intensity: float = 0.0
+    p_drop_intensity: float = 0.1
 
 
 @dataclass

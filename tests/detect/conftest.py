@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rampgis.detect.augment import AugmentConfig
 from rampgis.detect.data import FineRaster
 from rampgis.detect.sampler import SamplerConfig, Sources
 
@@ -16,7 +17,8 @@ TINY_CONFIG = {
     "patch_px": 32,
     "bands": ["intensity", "height", "density"],
 }
-TINY_SAMPLER = SamplerConfig(p_island=0.3, p_paste=0.2, island_m=(2.0, 3.0))
+TINY_SAMPLER = SamplerConfig(p_island=0.3, p_paste=0.2, island_m=(2.0, 3.0),
+                             augment=AugmentConfig(p_drop_intensity=0.0))
 
 
 def toy_fine(rng: np.random.Generator, *, size_m: float = 16.0, n_ramps: int = 2) -> FineRaster:

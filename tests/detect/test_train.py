@@ -95,3 +95,21 @@ def test_same_seed_same_weights(tmp_path, toy_sources):
         states.append(load_weights(out, kind="detector")[0])
     for k in states[0]:
         assert torch.equal(states[0][k], states[1][k]), k
+
+
+def test_dropped_intensity_repeats_the_height_band():
+    from dataclasses import replace
+
+    from rampgis.detect.augment import PatchSums
+
+    rng = np.random.default_rng(0)
+    count = rng.integers(0, 5, (32, 32)).astype(float)
+    ps = PatchSums(count, rng.random((32, 32)) * count, 0.05 * count, np.zeros((32, 32)))
+    aug = replace(AugmentConfig(), max_occluders=0, height_offset_m=0.0)
+    kept = encode_patch(ps, np.random.default_rng(1), pixel_m=0.2,
+                        aug=replace(aug, p_drop_intensity=0.0))
+    dropped = encode_patch(ps, np.random.default_rng(1), pixel_m=0.2,
+                           aug=replace(aug, p_drop_intensity=1.0))
+    np.testing.assert_array_equal(dropped.image[0], dropped.image[1])
+    assert not np.array_equal(kept.image[0], kept.image[1])
+    np.testing.assert_array_equal(kept.image[1:], dropped.image[1:])
