@@ -47,7 +47,7 @@ AP_FLOOR = 0.05
 def _truth_boxes(labeled: Path, min_points: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-ramp 120-123 extents (CRS) of a labeled tile, and whether each ramp is whole
     (its truth outline inside the tile; otherwise the tile edge cuts it: a fragment)."""
-    boxes, whole, _ = truth_boxes(labeled, min_points)
+    boxes, whole, *_ = truth_boxes(labeled, min_points)
     return boxes, whole
 
 

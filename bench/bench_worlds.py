@@ -41,6 +41,9 @@ from rampgis.synth.worlds import SCANNER_MODELS, WORLDS, World, generate_world_s
 STYLES = ("suburban", "downtown", "residential", "ramp_free")
 SPLITS = {"train": (20000, 3), "cal": (30000, 1), "test": (40000, 1)}
 FREE_DENSITIES = {"sparse": (90.0, 110.0), "dense": (2000.0, 3000.0)}
+#: Ramps sparser than this (120-123 points per m^2 of their box; the sparsest of the 26
+#: real crops has about 100) are "difficult": counted apart, neither found nor missed.
+MIN_DENSITY = 50.0
 
 
 def _jobs_for(root: Path) -> list[tuple[str, World, int]]:
@@ -176,29 +179,41 @@ def _detector(path: Path):
 
 def _cached_run(root: Path, model: str, split: str, dirs: list[Path]):
     """Raw detections of *model* on the tiles of *dirs* (cached as .npz per model/split)."""
-    from rampgis.evaluate.detection import TileDetections, detect_scene, scene_tiles
+    from rampgis.evaluate.detection import (
+        TileDetections,
+        detect_scene,
+        scene_tiles,
+        truth_boxes,
+    )
 
     cache = root / "runs" / f"{model}-{split}.json"
     tiles = [t for d in dirs for t in scene_tiles(d)]
-    if cache.exists():
-        rows = json.loads(cache.read_text())
-        have = {r["tile"] for r in rows}
-        if {str(t) for t in tiles} <= have:
-            want = {str(t) for t in tiles}
-            return [TileDetections(Path(r["tile"]), r["world"], np.array(r["boxes"]).reshape(-1, 4),
-                                   np.array(r["scores"]), np.array(r["truth"]).reshape(-1, 4),
-                                   np.array(r["whole"], bool), r["area_km2"])
-                    for r in rows if r["tile"] in want]
-    det = _detector(_weights(root, model))
-    t0 = time.perf_counter()
-    items = detect_scene(tiles, det, progress=True)
-    print(f"  {model} on {split}: {len(tiles)} tiles in {time.perf_counter() - t0:.0f} s")
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps([
-        {"tile": str(i.tile), "world": i.world, "boxes": i.boxes.tolist(),
-         "scores": i.scores.tolist(), "truth": i.truth.tolist(), "whole": i.whole.tolist(),
-         "area_km2": i.area_km2} for i in items]))
-    return items
+    want = {str(t) for t in tiles}
+    rows = json.loads(cache.read_text()) if cache.exists() else []
+    if not want <= {r["tile"] for r in rows}:
+        det = _detector(_weights(root, model))
+        t0 = time.perf_counter()
+        items = detect_scene(tiles, det, progress=True)
+        print(f"  {model} on {split}: {len(tiles)} tiles in {time.perf_counter() - t0:.0f} s")
+        rows = [{"tile": str(i.tile), "world": i.world, "boxes": i.boxes.tolist(),
+                 "scores": i.scores.tolist(), "truth": i.truth.tolist(),
+                 "whole": i.whole.tolist(), "area_km2": i.area_km2,
+                 "density": i.density.tolist()} for i in items]
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        cache.write_text(json.dumps(rows))
+    out = []
+    for r in rows:
+        if r["tile"] not in want:
+            continue
+        if "density" not in r:  # runs cached before densities were kept
+            labeled = Path(r["tile"].replace("_unlabeled", ""))
+            r["density"] = truth_boxes(labeled, density=True)[3].tolist()
+        out.append(TileDetections(Path(r["tile"]), r["world"],
+                                  np.array(r["boxes"]).reshape(-1, 4), np.array(r["scores"]),
+                                  np.array(r["truth"]).reshape(-1, 4),
+                                  np.array(r["whole"], bool), r["area_km2"],
+                                  np.array(r["density"], float)))
+    return out
 
 
 def cmd_calibrate(args) -> None:
@@ -210,10 +225,11 @@ def cmd_calibrate(args) -> None:
     left = _left_out(args.model)
     dirs = _dirs(root, "cal", left)
     items = _cached_run(root, args.model, "cal", dirs)
-    s, tp, n = matched_scores(items)
+    s, tp, n = matched_scores(items, args.min_density)
     cal = fit_calibration(s, tp, target_precision=args.precision,
                           info={"split": "cal", "worlds": sorted({i.world for i in items}),
-                                "n_truth": n, "tiles": len(items)})
+                                "n_truth": n, "tiles": len(items),
+                                "min_density_pts_m2": args.min_density})
     set_calibration(_weights(root, args.model), cal.to_json())
     print(f"{args.model}: {len(s)} detections, {n} truth; threshold {cal.threshold:.3f} "
           f"(raw {np.interp(cal.threshold, cal.calibrated, cal.raw):.3f})")
@@ -246,17 +262,19 @@ def cmd_eval(args) -> None:
         free = _cached_run(root, model, "free", [d for d in sorted((root / "free").iterdir())])
         print(f"\n{model}: threshold {thr:.3f} ({'calibrated' if cal else 'raw'}); "
               f"never saw: {', '.join(left) or '-'}")
+        print(f"ramps >= {args.min_density:.0f} pts/m^2 (sparser ones: 'incl.' rows)")
         print(f"{'world':<36} {'truth':>5} {'dets':>5} {'recall':>7} {'prec':>7} {'AP@0.5':>7}")
         rows = {}
         for w in sorted({i.world for i in items}):
             sub = [i for i in items if i.world == w]
             if not sum(len(i.truth) for i in sub):
                 continue
-            m = pooled_metrics(sub, threshold=thr, calibration=cal)
+            m = pooled_metrics(sub, threshold=thr, calibration=cal,
+                               min_density_pts_m2=args.min_density)
             rows[w] = m.as_dict()
             mark = " *" if w in left else ""
             print(f"{w + mark:<36} {_fmt(m)}")
-            s, tp, n = matched_scores(sub)
+            s, tp, n = matched_scores(sub, args.min_density)
             if cal is not None:
                 s = cal(s)
             p, r, _ = precision_recall_curve(s, tp, n)
@@ -278,9 +296,13 @@ def cmd_eval(args) -> None:
             groups["never seen: all"] = [i for i in items if i.world in left]
         for g, sub in groups.items():
             if sub and sum(len(i.truth) for i in sub):
-                m = pooled_metrics(sub, threshold=thr, calibration=cal)
+                m = pooled_metrics(sub, threshold=thr, calibration=cal,
+                                   min_density_pts_m2=args.min_density)
                 rows[g] = m.as_dict()
                 print(f"{'= ' + g:<36} {_fmt(m)}")
+                m = pooled_metrics(sub, threshold=thr, calibration=cal)
+                rows[g + " (all densities)"] = m.as_dict()
+                print(f"{'  incl. < ' + str(int(args.min_density)) + ' pts/m2':<36} {_fmt(m)}")
         fpk = {}
         for tag in FREE_DENSITIES:
             sub = [i for i in free if f"-{tag}-" in i.tile.parent.name]
@@ -325,12 +347,14 @@ def main() -> None:
     p.add_argument("root")
     p.add_argument("--model", default="all")
     p.add_argument("--precision", type=float, default=0.95)
+    p.add_argument("--min-density", type=float, default=MIN_DENSITY)
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("eval", help="evaluate models per world")
     p.add_argument("root")
     p.add_argument("--model", action="append", required=True)
     p.add_argument("--png", default="worlds_pr.png")
     p.add_argument("--json", default=None)
+    p.add_argument("--min-density", type=float, default=MIN_DENSITY)
     p.set_defaults(func=cmd_eval)
     args = ap.parse_args()
     args.func(args)
