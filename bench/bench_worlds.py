@@ -90,7 +90,7 @@ def _unseen(model: str) -> set[str]:
     """Scanner models and styles a model never trained on: ``all`` none, ``no-A+B`` A and
     B, ``old`` (the detector trained on the default generator only) every scanner but
     the MX9 pair and every style but suburban."""
-    if model == "all":
+    if model.startswith("all"):  # all, or a variant of it (all-v1 ...)
         return set()
     if model == "old":
         return (set(SCANNER_MODELS) | set(STYLES)) - {"mx9_x_pair", "suburban"}

@@ -42,7 +42,7 @@ KINDS: tuple[str, ...] = ("detector", "segmenter")
 """The model kinds rampgis knows."""
 
 SHIPPED: dict[str, str] = {
-    "detector": "0d3386c6eabba162310dd8e67d9545a55b7625eec0d805516de0413b661a72b2",
+    "detector": "f075bac034b7fb99783e2ce038aad6dbfcb58d56996a40b30df5fb1c1c671788",
     "segmenter": "1925bc39a61907253bb8bd68a78eadfa46124f2876eba9cde6efd743d514503a",
 }
 """sha256 of each shipped ``rampgis/weights/<kind>.pt``; a file that differs is refused."""
