@@ -252,8 +252,12 @@ def cmd_eval(args) -> None:
 
     root = Path(args.root)
     summary = {}
-    fig, axes = plt.subplots(1, len(args.model), figsize=(6 * len(args.model), 5), squeeze=False)
-    for ax, model in zip(axes[0], args.model, strict=True):
+    ncols = min(2, len(args.model))
+    nrows = -(-len(args.model) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6 * ncols, 5 * nrows), squeeze=False)
+    for ax in axes.flat[len(args.model):]:
+        ax.set_visible(False)
+    for ax, model in zip(axes.flat, args.model, strict=False):
         meta = read_metadata(_weights(root, model))
         cal = Calibration.from_json(meta["calibration"]) if "calibration" in meta else None
         thr = cal.threshold if cal else 0.3

@@ -19,6 +19,9 @@ from rampgis.detect.metrics import box_iou, evaluate_boxes
 
 pytestmark = pytest.mark.slow
 
+#: The ramp of seed 7 the chain test follows (non-compliant, dense enough to measure).
+CHAIN_RAMP = "s7-r03"
+
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
@@ -58,10 +61,11 @@ def test_detect_crops_segment_measure(scene, tmp_path, cli_app):
     dets = read_detections(out)
     files = sorted(crops.glob("*.laz"))
     assert len(files) == len(dets) > 0
-    # the detection that best matches a truth outline goes through the whole chain
+    # the detection of ramp CHAIN_RAMP goes through the whole chain
     iou = box_iou(np.array([g.bounds for g in dets.geometry]),
                   np.array([g.bounds for g in truth.geometry]))
-    i, j = np.unravel_index(np.argmax(iou), iou.shape)
+    j = int(np.flatnonzero(truth["ramp_id"].to_numpy() == CHAIN_RAMP)[0])
+    i = int(np.argmax(iou[:, j]))
     assert iou[i, j] >= 0.5
     from rampgis.cli.detect import crop_file_name
 
