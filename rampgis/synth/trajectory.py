@@ -118,23 +118,27 @@ def drive_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Generator) 
                 )
                 normal = np.column_stack([nxy, np.zeros(len(nxy))])
                 e_side = np.column_stack([nxy[:, 1], -nxy[:, 0], np.zeros(len(nxy))])
-                t = s / cfg.speed_mps
-                roll = np.deg2rad(cfg.roll_jitter_deg) * np.sin(
-                    2 * np.pi * t / 2.3 + rng.uniform(0, 2 * np.pi)
-                )
-                parts.append(
-                    Profiles(
-                        pos=np.column_stack([xy, z]),
-                        fwd=np.column_stack([tan, np.zeros(len(tan))]),
-                        e_side=e_side,
-                        normal=normal,
-                        roll=roll,
-                        time_s=t,
-                        pass_id=np.full(len(xy), pass_id, np.uint8),
-                        head_id=np.full(len(xy), head, np.uint8),
-                    )
-                )
+                parts.append(_pose_rows(xy, z, tan, e_side, normal, s, pass_id, head, cfg, rng))
     return _concat_profiles(parts)
+
+
+def _pose_rows(xy, z, tan, e_side, normal, s, pass_id: int, head: int, cfg, rng) -> Profiles:
+    """Profiles at arc lengths *s* of one pass: time from the speed, a slow roll of
+    random phase (one draw of *rng*)."""
+    t = s / cfg.speed_mps
+    roll = np.deg2rad(cfg.roll_jitter_deg) * np.sin(
+        2 * np.pi * t / 2.3 + rng.uniform(0, 2 * np.pi)
+    )
+    return Profiles(
+        pos=np.column_stack([xy, z]),
+        fwd=np.column_stack([tan, np.zeros(len(tan))]),
+        e_side=e_side,
+        normal=normal,
+        roll=roll,
+        time_s=t,
+        pass_id=np.full(len(xy), pass_id, np.uint8),
+        head_id=np.full(len(xy), head, np.uint8),
+    )
 
 
 def _concat_profiles(parts: list[Profiles]) -> Profiles:
@@ -197,22 +201,7 @@ def _multibeam_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Genera
             z = np.asarray(scene.height_m(xy), dtype=float) + cfg.sensor_height_m
             e_side = np.column_stack([exy, np.zeros(len(exy))])
             normal = np.column_stack([-exy[:, 1], exy[:, 0], np.zeros(len(exy))])
-            t = s / cfg.speed_mps
-            roll = np.deg2rad(cfg.roll_jitter_deg) * np.sin(
-                2 * np.pi * t / 2.3 + rng.uniform(0, 2 * np.pi)
-            )
-            parts.append(
-                Profiles(
-                    pos=np.column_stack([xy, z]),
-                    fwd=np.column_stack([tan, np.zeros(len(tan))]),
-                    e_side=e_side,
-                    normal=normal,
-                    roll=roll,
-                    time_s=t,
-                    pass_id=np.full(len(xy), pass_id, np.uint8),
-                    head_id=np.zeros(len(xy), np.uint8),
-                )
-            )
+            parts.append(_pose_rows(xy, z, tan, e_side, normal, s, pass_id, 0, cfg, rng))
     return _concat_profiles(parts)
 
 
