@@ -91,35 +91,38 @@ def drive_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Generator) 
     step = cfg.line_spacing_m
     yaw = np.deg2rad(cfg.head_yaw_deg)
     parts = []
-    passes = (0, 1) if cfg.second_pass else (0,)
-    for pass_id in passes:
+    for pass_id, line in _driven_lines(scene, cfg):
+        phase = rng.uniform(0.0, step)
+        for head in (0, 1):
+            pts, tan, s = resample_polyline(line, step, phase + 0.5 * head * step)
+            right = np.column_stack([tan[:, 1], -tan[:, 0]])
+            side = cfg.head_separation_m * (head - 0.5)
+            car_xy = pts + cfg.lane_offset_m * right
+            xy = car_xy + side * right
+            near = distance_to_box(xy, bounds) <= cfg.max_range_m
+            if not near.any():
+                continue
+            xy, car_xy, tan, s = xy[near], car_xy[near], tan[near], s[near]
+            z = np.asarray(scene.height_m(car_xy), dtype=float) + cfg.sensor_height_m
+            sign = 1.0 if head == 0 else -1.0
+            c, sn = np.cos(sign * yaw), np.sin(sign * yaw)
+            nxy = np.column_stack(
+                [c * tan[:, 0] - sn * tan[:, 1], sn * tan[:, 0] + c * tan[:, 1]]
+            )
+            normal = np.column_stack([nxy, np.zeros(len(nxy))])
+            e_side = np.column_stack([nxy[:, 1], -nxy[:, 0], np.zeros(len(nxy))])
+            parts.append(_pose_rows(xy, z, tan, e_side, normal, s, pass_id, head, cfg, rng))
+    return _concat_profiles(parts)
+
+
+def _driven_lines(scene, cfg: ScannerConfig):
+    """``(pass_id, polyline)`` of every drive: each trajectory, and with
+    ``cfg.second_pass`` each again reversed."""
+    for pass_id in (0, 1) if cfg.second_pass else (0,):
         for line in scene.trajectories:
             line = np.asarray(line, dtype=float)
-            if len(line) < 2:
-                continue
-            if pass_id == 1:
-                line = line[::-1]
-            phase = rng.uniform(0.0, step)
-            for head in (0, 1):
-                pts, tan, s = resample_polyline(line, step, phase + 0.5 * head * step)
-                right = np.column_stack([tan[:, 1], -tan[:, 0]])
-                side = cfg.head_separation_m * (head - 0.5)
-                car_xy = pts + cfg.lane_offset_m * right
-                xy = car_xy + side * right
-                near = distance_to_box(xy, bounds) <= cfg.max_range_m
-                if not near.any():
-                    continue
-                xy, car_xy, tan, s = xy[near], car_xy[near], tan[near], s[near]
-                z = np.asarray(scene.height_m(car_xy), dtype=float) + cfg.sensor_height_m
-                sign = 1.0 if head == 0 else -1.0
-                c, sn = np.cos(sign * yaw), np.sin(sign * yaw)
-                nxy = np.column_stack(
-                    [c * tan[:, 0] - sn * tan[:, 1], sn * tan[:, 0] + c * tan[:, 1]]
-                )
-                normal = np.column_stack([nxy, np.zeros(len(nxy))])
-                e_side = np.column_stack([nxy[:, 1], -nxy[:, 0], np.zeros(len(nxy))])
-                parts.append(_pose_rows(xy, z, tan, e_side, normal, s, pass_id, head, cfg, rng))
-    return _concat_profiles(parts)
+            if len(line) >= 2:
+                yield pass_id, (line[::-1] if pass_id == 1 else line)
 
 
 def _pose_rows(xy, z, tan, e_side, normal, s, pass_id: int, head: int, cfg, rng) -> Profiles:
@@ -176,32 +179,25 @@ def _multibeam_profiles(scene, cfg: ScannerConfig, bounds, rng: np.random.Genera
     n_az = cfg.firings_per_revolution
     grown = (bounds[0] - 1.0, bounds[1] - 1.0, bounds[2] + 1.0, bounds[3] + 1.0)
     parts = []
-    passes = (0, 1) if cfg.second_pass else (0,)
-    for pass_id in passes:
-        for line in scene.trajectories:
-            line = np.asarray(line, dtype=float)
-            if len(line) < 2:
-                continue
-            if pass_id == 1:
-                line = line[::-1]
-            phase = rng.uniform(0.0, step)
-            az0 = rng.uniform(0.0, 2 * np.pi)
-            pts, tan, s = resample_polyline(line, step, phase)
-            right = np.column_stack([tan[:, 1], -tan[:, 0]])
-            xy = pts + cfg.lane_offset_m * right
-            k = np.arange(len(xy))
-            near = distance_to_box(xy, bounds) <= cfg.max_range_m
-            xy, tan, right, s, k = xy[near], tan[near], right[near], s[near], k[near]
-            az = az0 + 2 * np.pi * (k % n_az) / n_az
-            exy = np.cos(az)[:, None] * tan + np.sin(az)[:, None] * right
-            look = _half_line_meets_box(xy, exy, cfg.max_range_m, grown)
-            if not look.any():
-                continue
-            xy, tan, exy, s = xy[look], tan[look], exy[look], s[look]
-            z = np.asarray(scene.height_m(xy), dtype=float) + cfg.sensor_height_m
-            e_side = np.column_stack([exy, np.zeros(len(exy))])
-            normal = np.column_stack([-exy[:, 1], exy[:, 0], np.zeros(len(exy))])
-            parts.append(_pose_rows(xy, z, tan, e_side, normal, s, pass_id, 0, cfg, rng))
+    for pass_id, line in _driven_lines(scene, cfg):
+        phase = rng.uniform(0.0, step)
+        az0 = rng.uniform(0.0, 2 * np.pi)
+        pts, tan, s = resample_polyline(line, step, phase)
+        right = np.column_stack([tan[:, 1], -tan[:, 0]])
+        xy = pts + cfg.lane_offset_m * right
+        k = np.arange(len(xy))
+        near = distance_to_box(xy, bounds) <= cfg.max_range_m
+        xy, tan, right, s, k = xy[near], tan[near], right[near], s[near], k[near]
+        az = az0 + 2 * np.pi * (k % n_az) / n_az
+        exy = np.cos(az)[:, None] * tan + np.sin(az)[:, None] * right
+        look = _half_line_meets_box(xy, exy, cfg.max_range_m, grown)
+        if not look.any():
+            continue
+        xy, tan, exy, s = xy[look], tan[look], exy[look], s[look]
+        z = np.asarray(scene.height_m(xy), dtype=float) + cfg.sensor_height_m
+        e_side = np.column_stack([exy, np.zeros(len(exy))])
+        normal = np.column_stack([-exy[:, 1], exy[:, 0], np.zeros(len(exy))])
+        parts.append(_pose_rows(xy, z, tan, e_side, normal, s, pass_id, 0, cfg, rng))
     return _concat_profiles(parts)
 
 
