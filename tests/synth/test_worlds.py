@@ -32,3 +32,22 @@ def test_world_scene_8bit_intensity_and_same_seed_same_bytes(tmp_path):
     tile = read_tile(a.tiles[0])
     assert 0 < tile.intensity.max() <= 255
     assert json.loads(a.ramps_json.read_text())["style"] == "downtown"
+
+
+def test_cli_world_option_and_unknown_world(tmp_path, cli_app):
+    from typer.testing import CliRunner
+
+    from rampgis.cli.synth import register
+
+    app = cli_app(register)
+    res = CliRunner().invoke(app, ["synth", str(tmp_path / "bad"), "--world", "mars",
+                                   "--no-progress"])
+    assert res.exit_code == 2
+    assert "unknown world 'mars'" in res.output and "multibeam_32-downtown" in res.output
+    res = CliRunner().invoke(app, ["synth", str(tmp_path / "ok"), "--world",
+                                   "mx9_x_pair-ramp_free", "--tile-size", "30", "--seed", "3",
+                                   "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert "0 ramp(s)" in res.output
+    meta = json.loads((tmp_path / "ok" / "ramps.json").read_text())
+    assert meta["world"] == "mx9_x_pair-ramp_free" and meta["style"] == "ramp_free"
