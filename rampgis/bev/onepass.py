@@ -50,15 +50,13 @@ from rampgis.bev.render import (
     encode_bands,
     intensity_scale,
 )
-from rampgis.errors import InputDataError, LasReadError, UnitError
-from rampgis.io.crs import crs_units
+from rampgis.errors import InputDataError, LasReadError
 from rampgis.io.las import (
     _READ_ERRORS,
     DEFAULT_CHUNK_POINTS,
-    MAX_TILE_EXTENT_M,
+    _header_frame,
     _name,
     _open,
-    _resolve_crs,
 )
 
 __all__ = ["NON_GROUND_CLASSES", "LatticeRender", "render_lattice"]
@@ -146,16 +144,7 @@ def _read_points(path, crs, chunk_points: int, laz_backend) -> _Points:
         kwargs["laz_backend"] = laz_backend
     with _open(path, **kwargs) as reader:
         header = reader.header
-        the_crs = _resolve_crs(header, crs, name)
-        units = crs_units(the_crs, source=name)
-        unit = np.array([units.horizontal_unit_m] * 2 + [units.vertical_unit_m])
-        origin = np.floor(np.asarray(header.mins, dtype=np.float64))
-        extent_m = (np.asarray(header.maxs) - np.asarray(header.mins))[:2] * unit[:2]
-        if header.point_count and (extent_m > MAX_TILE_EXTENT_M).any():
-            raise UnitError(
-                f"{name}: the cloud spans {extent_m.max():.0f} m in CRS {the_crs.name!r}; "
-                "the CRS unit is probably wrong, pass the right one with --crs"
-            )
+        the_crs, _, unit, origin = _header_frame(header, crs, name)
         n_max = int(header.point_count)
         has_int = "intensity" in set(header.point_format.dimension_names)
         scales = np.asarray(header.scales, dtype=np.float64)

@@ -116,6 +116,23 @@ def file_crs(source: PathOrFile, *, crs: str | int | pyproj.CRS | None = None) -
         return _resolve_crs(reader.header, crs, name)
 
 
+def _header_frame(header, crs, name: str, *, origin=None, warn: bool = True):
+    """CRS, units, metres per CRS unit ``(x, y, z)`` and local origin of a LAS header;
+    refuses a cloud whose extent says the CRS unit is wrong."""
+    the_crs = _resolve_crs(header, crs, name)
+    units = crs_units(the_crs, source=name, warn=warn)
+    scale = np.array([units.horizontal_unit_m] * 2 + [units.vertical_unit_m])
+    if origin is None:
+        origin = np.floor(np.asarray(header.mins, dtype=np.float64))
+    extent_m = (np.asarray(header.maxs) - np.asarray(header.mins))[:2] * scale[:2]
+    if header.point_count and (extent_m > MAX_TILE_EXTENT_M).any():
+        raise UnitError(
+            f"{name}: the cloud spans {extent_m.max():.0f} m in CRS {the_crs.name!r}; "
+            "the CRS unit is probably wrong, pass the right one with --crs"
+        )
+    return the_crs, units, scale, origin
+
+
 def iter_chunks(
     source: PathOrFile,
     *,
@@ -143,17 +160,8 @@ def iter_chunks(
     reader = _open(source)
     with reader:
         header = reader.header
-        the_crs = _resolve_crs(header, crs, name)
-        units = crs_units(the_crs, source=name, warn=warn_units)
-        scale = np.array([units.horizontal_unit_m] * 2 + [units.vertical_unit_m])
-        if origin is None:
-            origin = np.floor(np.asarray(header.mins, dtype=np.float64))
-        extent_m = (np.asarray(header.maxs) - np.asarray(header.mins))[:2] * scale[:2]
-        if header.point_count and (extent_m > MAX_TILE_EXTENT_M).any():
-            raise UnitError(
-                f"{name}: the cloud spans {extent_m.max():.0f} m in CRS {the_crs.name!r}; "
-                "the CRS unit is probably wrong, pass the right one with --crs"
-            )
+        the_crs, units, scale, origin = _header_frame(header, crs, name, origin=origin,
+                                                      warn=warn_units)
         dims = set(reader.header.point_format.dimension_names)
         try:
             for chunk in reader.chunk_iterator(chunk_points):
