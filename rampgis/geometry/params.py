@@ -122,7 +122,7 @@ class GeometryParams:
     plane_distance_m: float = feet_to_m(0.05)
     normal_ball_radius_m: float = inches_to_m(3)
     cos_crit: float = 0.999
-    iforest_trees: int = 100
+    iforest_trees: int = 32
     iforest_contamination: float = 0.02
     dbscan_eps_m: float = feet_to_m(2)
     dbscan_min_samples: int = 5

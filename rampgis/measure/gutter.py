@@ -10,13 +10,34 @@ taken as :data:`UNBROKEN_GUTTER_M` deep, or to the end of the data when that is
 nearer; its slopes are then those of the pavement there, which is what a level laid on
 it reads, and the values carry a note.
 
-G lines run from the three positions to their break (gutter counter slope), H lines
-continue ``params.road_length_m`` beyond it (road cross slope), F lines run parallel to
-the curb at ``params.gutter_fractions`` of the mean gutter depth, between the center
-ramp's side edges extended (gutter slope along the curb).
+The G and H lines are laid the way an inspector lays the levels (the field protocol of
+the method's paper: a 2 ft level on the gutter pan perpendicular to the curb, a 2 or
+4 ft one on the road beyond it), see :func:`level_spans`:
+
+* G (gutter counter slope) starts at the flow line (the low joint where the ramp's tail
+  meets the pan, ``Break.start_m``) and spans ``params.gutter_level_m`` (24 in) of the
+  pan, less where the pan ends first at a slope break at least ``params.min_pan_m`` (8 in) from
+  the flow line, or where the data end. A break nearer the flow line is the pan's own
+  shape: on real gutters the flow line is rounded and the pan warps, and a search that
+  ended the pan there measured G on 4-7 in of it (woodlandADA_r12: 4 in, too few points
+  for a line; r4: 7 in reading G1 7.1 % where the inspector's level read 3.5 % and the
+  24 in level reads 5.7 %).
+* H (road cross slope) starts where the pan ends (past the lip when a break ended it,
+  else at the end of the G level) and spans ``params.road_length_m`` (48 in) or to the
+  end of the data; the road's own curvature does not end it (a straight level bridges
+  it), and it is measured when the data hold at least half that length.
+
+On the five Woodland ramps with a field sheet (human labels) this took G from 1.37 pp
+mean |d| over 9 values to 1.03 over 12, and H from 3.38 pp over 3 values (9 not
+measured: "only 11-18 in of road before its next slope break") to 0.58 pp over 12.
+
+F lines run parallel to the curb at ``params.gutter_fractions`` of the mean gutter
+depth, between the center ramp's side edges extended (gutter slope along the curb).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,6 +51,8 @@ from rampgis.units import inches_to_m, m_to_inches
 
 __all__ = [
     "UNBROKEN_GUTTER_M",
+    "LevelSpan",
+    "level_spans",
     "gutter_names",
     "find_gutter",
     "gutter_reference_lines",
@@ -65,10 +88,79 @@ def gutter_reference_lines(
                             start=1):
         out[f"F{i}"] = ref
     bottom = frame.edge(4, 3)
-    for i, br in enumerate(gutter.breaks):
-        bound = bottom if br.start_m == 0.0 else None
-        out[f"G{i + 1}"] = RefLine(gutter.start_point(i), gutter.far_point(i),
+    for i, span in enumerate(level_spans(gutter, params)):
+        bound = bottom if span.g_start_m == 0.0 else None
+        out[f"G{i + 1}"] = RefLine(gutter.origin(i) + span.g_start_m * gutter.outward,
+                                   gutter.origin(i) + span.g_end_m * gutter.outward,
                                    start_bound=bound)
+    return out
+
+
+@dataclass(frozen=True)
+class LevelSpan:
+    """Where the levels lie on one gutter search (metres from the bottom edge, outward).
+
+    Attributes
+    ----------
+    g_start_m, g_end_m : float
+        The gutter counter-slope line G.
+    h_start_m, h_end_m : float
+        The road cross-slope line H (``h_end_m <= h_start_m`` where no road is left).
+    pan_ended : bool
+        Whether a slope break ended the pan (rather than the level's length or the data).
+    """
+
+    g_start_m: float
+    g_end_m: float
+    h_start_m: float
+    h_end_m: float
+    pan_ended: bool
+
+
+def level_spans(gutter: Extension, params: MeasureParams) -> list[LevelSpan]:
+    """The G and H levels of each gutter search (see the module notes).
+
+    >>> from rampgis.measure.profile import Break, Extension
+    >>> near = np.array([[0.0, 0.0, 0.0], [1.2, 0.0, 0.0]])
+    >>> def spans(br):
+    ...     ext = Extension(near, np.array([0.0, -1.0]), (0.5,), (br,))
+    ...     s = level_spans(ext, MeasureParams())[0]
+    ...     return [round(m_to_inches(v), 1) for v in (s.g_start_m, s.g_end_m, s.h_start_m,
+    ...                                             s.h_end_m)], s.pan_ended
+
+    A pan ending at a break 20 in out (lip 1 in), the road beyond it:
+
+    >>> spans(Break(d_m=0.6, z_m=0.0, found=True, slope_before=0.05, end_m=3.0,
+    ...             start_m=0.1, next_start_m=0.625, next_end_m=1.0))
+    ([3.9, 23.6, 24.6, 72.6], True)
+
+    A break 4 in from the flow line is the pan's own shape; the 24 in level spans it
+    and the road level begins where it ends:
+
+    >>> spans(Break(d_m=0.2, z_m=0.0, found=True, slope_before=0.1, end_m=3.0,
+    ...             start_m=0.1, next_start_m=0.2, next_end_m=0.5))
+    ([3.9, 27.9, 27.9, 75.9], False)
+
+    A pan wider than the level: 24 in of it, the road from the lip:
+
+    >>> spans(Break(d_m=0.8, z_m=0.0, found=True, slope_before=0.05, end_m=1.5,
+    ...             start_m=0.1, next_start_m=0.82, next_end_m=1.5))
+    ([3.9, 27.9, 32.3, 59.1], True)
+    """
+    out = []
+    for br in gutter.breaks:
+        g0 = br.start_m
+        data_end = br.end_m if np.isfinite(br.end_m) else br.d_m
+        pan = br.d_m - g0
+        pan_ended = bool(br.found and pan >= params.min_pan_m)
+        if pan_ended:  # a pan wider than the level: the level's length of it
+            g1 = min(br.d_m, g0 + params.gutter_level_m, data_end)
+            h0 = br.next_start_m if np.isfinite(br.next_start_m) else br.d_m
+        else:
+            g1 = min(g0 + params.gutter_level_m, data_end)
+            h0 = g1
+        h1 = min(h0 + params.road_length_m, data_end)
+        out.append(LevelSpan(float(g0), float(g1), float(h0), float(h1), pan_ended))
     return out
 
 
@@ -77,19 +169,16 @@ def road_reference_lines(
 ) -> tuple[dict[str, RefLine], dict[str, str]]:
     """Reference lines ``"H1"``.. into the road, and reasons for those that do not fit."""
     lines, reasons = {}, {}
-    for i, br in enumerate(gutter.breaks):
+    for i, span in enumerate(level_spans(gutter, params)):
         name = f"H{i + 1}"
-        start_m = br.next_start_m if np.isfinite(br.next_start_m) else br.d_m
-        end_m = br.next_end_m if np.isfinite(br.next_end_m) else br.end_m
-        room = end_m - start_m
+        room = span.h_end_m - span.h_start_m
         if room < 0.5 * params.road_length_m:
-            what = ("before its next slope break" if end_m < br.end_m - params.step_m
-                    else "in the data")
             reasons[name] = (f"only {m_to_inches(max(room, 0.0)):.0f} in of road surface beyond "
-                             f"the gutter {what}")
+                             f"the gutter in the data")
             continue
-        start = gutter.origin(i) + start_m * gutter.outward
-        lines[name] = RefLine(start, start + min(room, params.road_length_m) * gutter.outward)
+        o = gutter.origin(i)
+        lines[name] = RefLine(o + span.h_start_m * gutter.outward,
+                              o + span.h_end_m * gutter.outward)
     return lines, reasons
 
 

@@ -120,7 +120,17 @@ class MeasureParams:
         500 pts/m2 crop still rests on 20+ points; on synthetic truth G errs 0.093 %
         mean with 12 in, 0.108 % with 8 in, 0.080 % with the unbounded 600 nearest).
     road_length_m : float
-        Length of the road cross-slope lines H beyond the gutter.
+        Length of the road cross-slope lines H beyond the gutter: the 4 ft level an
+        inspector lays on the road (48 in; 36 in before, when H also stopped at the
+        road's next slope break).
+    gutter_level_m : float
+        Longest gutter counter-slope line G: the 2 ft level laid from the gutter's flow
+        line across the pan (24 in).
+    min_pan_m : float
+        A slope break nearer than this to the flow line is the pan's own shape (a
+        rounded flow line, a warp), not its end: the G line then spans the whole level
+        (8 in; gutter pans are 12-24 in wide, a flow line's rounding a few inches: 4 in
+        on woodlandADA_r12).
     dws_band_m : float
         Smallest half-width of the bands through the detectable warning surface used
         for M and N.
@@ -152,7 +162,9 @@ class MeasureParams:
     min_segment_m: float = inches_to_m(4.0)
     landing_slope_break: float = 0.025
     gutter_slope_break: float = 0.005
-    road_length_m: float = inches_to_m(36.0)
+    road_length_m: float = inches_to_m(48.0)
+    gutter_level_m: float = inches_to_m(24.0)
+    min_pan_m: float = inches_to_m(8.0)
     dws_band_m: float = inches_to_m(1.5)
     surface_neighbourhood: str = "strip"
     surface_max_half_width_m: float = inches_to_m(12.0)
@@ -179,6 +191,7 @@ class MeasureParams:
                 raise InputDataError(f"{name} must lie strictly between 0 and 1, got {vals}")
         positive = (
             "reject_m", "step_m", "profile_half_width_m", "max_search_m", "road_length_m",
+            "gutter_level_m", "min_pan_m",
             "dws_band_m", "strip_min_half_width_m", "landing_slope_break", "gutter_slope_break",
             "min_segment_m", "surface_max_half_width_m",
         )

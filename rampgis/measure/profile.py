@@ -22,8 +22,9 @@ offset across the corridor), and the break is found in one of two ways:
       ramp (steeper than :data:`RAMP_TAIL_SLOPE` and by ``landing_slope_break`` more than
       the next: the ramp's top lies beyond the corners' top edge), and ends where its
       piece ends;
-    * the gutter starts at the edge, or after a first piece falling like the ramp's
-      bottom into the flow line (corners on the ramp side of the curb line); it ends
+    * the gutter starts at the edge, or after a first piece falling (by more than
+      :data:`GUTTER_TAIL_SLOPE`) like the ramp's bottom into the flow line (corners on
+      the ramp side of the curb line): a pan rises from its flow line; it ends
       where its piece ends; the road starts after the next piece when that is a short
       steep gutter lip (shorter than :data:`LIP_MAX_M`, :data:`LIP_MIN_CHANGE` steeper
       or flatter than both neighbours) and runs on over the pieces whose slopes stay
@@ -77,6 +78,7 @@ __all__ = [
     "surface_from_segments",
     "extend_edge",
     "RAMP_TAIL_SLOPE",
+    "GUTTER_TAIL_SLOPE",
     "LIP_MAX_M",
     "LIP_MIN_CHANGE",
 ]
@@ -90,6 +92,10 @@ MIN_SIDE_POINTS = 8
 #: A first piece steeper than this (rising onto the landing, or falling into the flow
 #: line) is still the ramp when the corners' edge is placed short of the ramp's end.
 RAMP_TAIL_SLOPE = 0.03
+#: A first piece falling by more than this into a rising one is the ramp's bottom, not
+#: the gutter pan (a pan rises from its flow line; on the real crop
+#: ALA61_run2_Right_gnd_2 the ramp's bottom falls 2.6 % for 14 in into the flow line).
+GUTTER_TAIL_SLOPE = 0.005
 #: Longest gutter lip (the short steep transition between gutter pan and road).
 LIP_MAX_M = inches_to_m(10.0)
 #: Least slope difference of a lip to both the gutter and the road.
@@ -279,7 +285,8 @@ def surface_from_segments(segs: list[Segment], surface: str, min_change: float,
         if surface == "landing":
             tail = first >= RAMP_TAIL_SLOPE and first - second >= min_change
         else:
-            tail = first <= -RAMP_TAIL_SLOPE and second - first >= min_change
+            # a pan rises from its flow line: any fall before it is the ramp's bottom
+            tail = first <= -GUTTER_TAIL_SLOPE and second - first >= min_change
         k = 1 if tail or segs[0].length_m < min_len_m else 0
     s = segs[k]
     start = s.d0_m if k else 0.0

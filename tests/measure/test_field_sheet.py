@@ -8,18 +8,19 @@ ramps that pass QC (differences d = ours - sheet, pp or in):
 ======  ==  =========  ======    ======  ==  =========  ======
 family  n   mean |d|   max |d|   family  n   mean |d|   max |d|
 ======  ==  =========  ======    ======  ==  =========  ======
-A       12  0.44       1.08      H        3  3.38       4.38
+A       12  0.44       1.08      H       12  0.58       1.05
 B       12  0.33       1.03      I       12  0.24       0.59
 C       12  0.62       0.96      J       12  0.37       0.95
 D        4  2.12       2.98      K       12  0.85       1.48
 E        3  1.83       4.13      L       12  5.36       21.49
-F        8  0.32       0.89      M        8  1.96       4.20
-G        9  1.37       3.63      N        8  0.86       1.78
+F        8  0.32       0.89      M        8  1.95       4.20
+G       12  1.03       2.65      N        8  0.86       1.78
 ======  ==  =========  ======    ======  ==  =========  ======
 
 C and K together 0.73 in, A and B together 0.38 pp. ``n`` counts the pairs with both
-values (the sheet leaves none blank; H is measured on one ramp, G on three, E on
-three). The bounds sit a little above; the counts may not drop.
+values (the sheet leaves none blank; E on three). G and H are laid as the inspector's
+levels (:mod:`rampgis.measure.gutter`); before, G was measured on 9 values (1.37 pp)
+and H on 3 (3.38 pp). The bounds sit a little above; the counts may not drop.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from .test_outline import SPARSE, real_measured_dir
 BOUNDS = {
     "A": (0.50, 1.25, 12), "B": (0.40, 1.20, 12), "C": (0.70, 1.10, 12),
     "D": (2.40, 3.40, 4), "E": (2.10, 4.60, 3), "F": (0.40, 1.00, 8),
-    "G": (1.60, 4.00, 9), "H": (3.80, 4.90, 3), "I": (0.30, 0.70, 12),
+    "G": (1.15, 2.90, 12), "H": (0.70, 1.20, 12), "I": (0.30, 0.70, 12),
     "J": (0.45, 1.10, 12), "K": (0.95, 1.70, 12), "L": (5.90, 23.0, 12),
     "M": (2.20, 4.70, 8), "N": (1.00, 2.00, 8),
 }
@@ -49,17 +50,17 @@ POOLED = {"CK": 0.80, "AB": 0.45}
 MISSED = {
     ("woodlandADA_r8_Left_GND_16", "C"), ("woodlandADA_r8_Left_GND_16", "K"),
     ("woodlandADA_r7_Left_GND_36", "C"), ("woodlandADA_r7_Left_GND_36", "K"),
-    ("woodlandADA_r7_Left_GND_36", "M"),
-    # ... but these two, passed clear of the margin: the cross slope B (1.15 %,
-    # sheet 2.18 %) and the gutter slope F (1.56 %, sheet 1.92 %)
-    ("woodlandADA_r7_Left_GND_36", "B"), ("woodlandADA_r7_Left_GND_36", "F"),
+    ("woodlandADA_r7_Left_GND_36", "M"), ("woodlandADA_r7_Left_GND_36", "F"),
+    ("woodlandADA_r12_Right_GND_4", "G"),  # 5.08 %, sheet 5.24 % (limit 5.2 %)
+    # ... but this one, passed clear of the margin: the cross slope B (1.15 %,
+    # sheet 2.18 %)
+    ("woodlandADA_r7_Left_GND_36", "B"),
 }
-MISSED_CLEAR = {("woodlandADA_r7_Left_GND_36", "B"), ("woodlandADA_r7_Left_GND_36", "F")}
+MISSED_CLEAR = {("woodlandADA_r7_Left_GND_36", "B")}
 #: (ramp, feature) the measurement fails and the sheet passes.
 FALSE_ALARMS = {
-    ("woodlandADA_r8_Left_GND_16", "G"), ("woodlandADA_r8_Left_GND_16", "L"),
+    ("woodlandADA_r8_Left_GND_16", "G"),
     ("woodlandADA_r7_Left_GND_36", "I"), ("woodlandADA_r7_Left_GND_36", "J"),
-    ("woodlandADA_r4_Right_GND_8", "H"),
 }
 #: Ramp statuses of the measurement (the sheet's: review for r8, non_compliant else).
 STATUS = {

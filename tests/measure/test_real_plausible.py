@@ -37,15 +37,11 @@ _DENSITY = "surface density # pts/m2 is below # pts/m2"
 QC: dict[str, tuple[str, ...]] = {
     "ALA61_run1_Left_gnd_0": (_DENSITY,),
     "ChicoADA144_r3_Left_GND_2": (_DENSITY,),
+    # the paper's corners on a sparse crop: with 100 isolation trees they also cut into
+    # the ramp and broke its parallelism; with 32 only the top edge's search fails
     "GLE32_Run1a_Left_gnd_2_0": (
         "top edge: too few points beyond the center ramp (the paper's corners are used)",
-        "only #% of the labeled center ramp lies inside the corners (>= #% expected): "
-        "the corners cut into the ramp",
-        "only #% of the points inside the corners are labeled center ramp (>= #% expected)",
-        "#% of the left flare's labeled points lie inside the corners (<= #% expected)",
         _DENSITY,
-        "top and bottom edges differ by # deg (> # deg)",
-        "side edges P4-P1 and P3-P2 differ by # deg (> # deg)",
     ),
     "NAP121_7_Left_gnd_0": (_DENSITY,),
     "SF1_19_run3_1_Left_gnd_3_2": (),
