@@ -346,7 +346,7 @@ def street_points(
         )
     h = ground.height_above(xyz)
     keep = street_level_mask(h, below_m, above_m)
-    xy = tile.to_crs_coords(xyz[keep])[:, :2]
+    xy = tile.to_crs_xy(xyz[keep])
     inten = tile.intensity
     if inten is not None:
         inten = inten[keep]

@@ -220,7 +220,7 @@ def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[B
         log.warning("%s: only vegetation, building or noise points; nothing to detect",
                     tile.source)
         return []
-    xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+    xy = tile.to_crs_xy(tile.xyz_m)
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     pad = 1e-6 + (hi - lo == 0) * 0.5 * det.patch_px * det.pixel_size_m / tile.horizontal_unit_m
     lay = patch_layout(

@@ -73,7 +73,7 @@ def truth_boxes(labeled: str | os.PathLike, min_points: int = MIN_TRUTH_POINTS, 
 
     labeled = Path(labeled)
     tile = read_tile(labeled)
-    xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+    xy = tile.to_crs_xy(tile.xyz_m)
     is_ramp = np.isin(tile.classification, DETECT_CODES)
     outlines, bounds = [], np.zeros((0, 4))
     truth_gpkg = labeled.parent / "truth.gpkg"

@@ -133,6 +133,97 @@ def _header_frame(header, crs, name: str, *, origin=None, warn: bool = True):
     return the_crs, units, scale, origin
 
 
+def _local_columns(chunk, origin: np.ndarray, scale: np.ndarray, keep=None,
+                   out: np.ndarray | None = None) -> np.ndarray:
+    """Local metres ``(n, 3)`` of a laspy point record (or its *keep* subset).
+
+    Column by column in place, ``((X * s + o) - origin) * unit`` in that order: the same
+    bits as laspy's scaled ``x`` shifted and scaled, without its temporaries.
+    """
+    raws = (chunk.X, chunk.Y, chunk.Z)
+    n = len(chunk) if keep is None else int(np.count_nonzero(keep)) if keep.dtype == bool \
+        else len(keep)
+    out = np.empty((n, 3), dtype=np.float64) if out is None else out
+    for i, raw in enumerate(raws):
+        raw = np.asarray(raw)
+        if keep is not None:
+            raw = raw[keep]
+        col = out[:, i]
+        np.multiply(raw, chunk.scales[i], out=col)
+        col += chunk.offsets[i]
+        col -= origin[i]
+        col *= scale[i]
+    return out
+
+
+def _raw_box_mask(chunk, boxes: np.ndarray) -> np.ndarray:
+    """Points of a laspy record inside any of *boxes* (CRS units), tested on the raw
+    integer coordinates (no float conversion of the whole chunk)."""
+    x, y = np.asarray(chunk.X), np.asarray(chunk.Y)
+    sx, sy = chunk.scales[:2]
+    ox, oy = chunk.offsets[:2]
+    keep = np.zeros(len(x), dtype=bool)
+    for xmin, ymin, xmax, ymax in boxes:
+        # the integer range whose scaled values lie inside the box (one unit of slack
+        # each way; the exact test follows on the converted points)
+        lo_x, hi_x = np.floor((xmin - ox) / sx) - 1, np.ceil((xmax - ox) / sx) + 1
+        lo_y, hi_y = np.floor((ymin - oy) / sy) - 1, np.ceil((ymax - oy) / sy) + 1
+        keep |= (x >= lo_x) & (x <= hi_x) & (y >= lo_y) & (y <= hi_y)
+    return keep
+
+
+def _chunk_tile(chunk, frame, dims: set, name: str, keep=None) -> PointTile:
+    """A :class:`PointTile` of one laspy record (or its *keep* subset)."""
+    the_crs, units, scale, origin = frame
+
+    def col(dim, dtype=None):
+        a = np.asarray(getattr(chunk, dim))
+        a = a if keep is None else a[keep]
+        return a if dtype is None else a.astype(dtype, copy=False)
+
+    inten = col("intensity") if "intensity" in dims else None
+    rgb = (np.column_stack([col("red"), col("green"), col("blue")])
+           if {"red", "green", "blue"} <= dims else None)
+    return PointTile(
+        xyz_m=_local_columns(chunk, origin, scale, keep),
+        intensity=inten,
+        classification=col("classification", np.uint8),
+        crs=the_crs,
+        origin=origin,
+        horizontal_unit_m=units.horizontal_unit_m,
+        vertical_unit_m=units.vertical_unit_m,
+        source=name,
+        rgb=rgb,
+    )
+
+
+def _records(source: PathOrFile, crs, chunk_points: int, origin, warn_units: bool):
+    """``(frame, dims, n_points, record iterator)`` of a file, errors named."""
+    name = _name(source)
+    if chunk_points < 1:
+        raise InputDataError(f"chunk_points must be positive, got {chunk_points}")
+    reader = _open(source)
+    header = reader.header
+    try:
+        frame = _header_frame(header, crs, name, origin=origin, warn=warn_units)
+    except BaseException:
+        reader.close()
+        raise
+    dims = set(header.point_format.dimension_names)
+
+    def records():
+        with reader:
+            try:
+                yield from reader.chunk_iterator(chunk_points)
+            except _READ_ERRORS as exc:
+                raise LasReadError(
+                    f"{name}: the file ends early or is corrupt ({exc}); re-export or re-copy "
+                    "it"
+                ) from exc
+
+    return frame, dims, int(header.point_count), records()
+
+
 def iter_chunks(
     source: PathOrFile,
     *,
@@ -155,40 +246,9 @@ def iter_chunks(
         If the file has no CRS and none is given.
     """
     name = _name(source)
-    if chunk_points < 1:
-        raise InputDataError(f"chunk_points must be positive, got {chunk_points}")
-    reader = _open(source)
-    with reader:
-        header = reader.header
-        the_crs, units, scale, origin = _header_frame(header, crs, name, origin=origin,
-                                                      warn=warn_units)
-        dims = set(reader.header.point_format.dimension_names)
-        try:
-            for chunk in reader.chunk_iterator(chunk_points):
-                xyz = np.column_stack(
-                    [np.asarray(chunk.x), np.asarray(chunk.y), np.asarray(chunk.z)]
-                )
-                inten = np.asarray(chunk.intensity) if "intensity" in dims else None
-                rgb = (
-                    np.column_stack([chunk.red, chunk.green, chunk.blue])
-                    if {"red", "green", "blue"} <= dims
-                    else None
-                )
-                yield PointTile(
-                    xyz_m=(xyz - origin) * scale,
-                    intensity=inten,
-                    classification=np.asarray(chunk.classification, dtype=np.uint8),
-                    crs=the_crs,
-                    origin=origin,
-                    horizontal_unit_m=units.horizontal_unit_m,
-                    vertical_unit_m=units.vertical_unit_m,
-                    source=name,
-                    rgb=rgb,
-                )
-        except _READ_ERRORS as exc:
-            raise LasReadError(
-                f"{name}: the file ends early or is corrupt ({exc}); re-export or re-copy it"
-            ) from exc
+    frame, dims, _, records = _records(source, crs, chunk_points, origin, warn_units)
+    for chunk in records:
+        yield _chunk_tile(chunk, frame, dims, name)
 
 
 def read_tile(
@@ -211,11 +271,44 @@ def read_tile(
         chunk by chunk, so memory stays bounded by the result.
     chunk_points
         Points per read.
+
+    The whole file is read into arrays allocated once from the header's point count
+    and filled chunk by chunk (no per-chunk copies joined at the end).
     """
     if bounds is not None:
         return read_boxes(source, [bounds], crs=crs, chunk_points=chunk_points)[0]
     name = _name(source)
-    return _join(list(iter_chunks(source, crs=crs, chunk_points=chunk_points)), name, "")
+    frame, dims, n, records = _records(source, crs, chunk_points, None, True)
+    the_crs, units, scale, origin = frame
+    xyz = np.empty((n, 3), dtype=np.float64)
+    cls = np.empty(n, dtype=np.uint8)
+    inten = np.empty(n, dtype=np.uint16) if "intensity" in dims else None
+    rgb = np.empty((n, 3), dtype=np.uint16) if {"red", "green", "blue"} <= dims else None
+    filled = 0
+    for chunk in records:
+        k = len(chunk)
+        if filled + k > n:  # a header that undercounts: fall back to growing
+            grow = filled + k - n
+            xyz = np.concatenate([xyz, np.empty((grow, 3))])
+            cls = np.concatenate([cls, np.empty(grow, np.uint8)])
+            inten = None if inten is None else np.concatenate([inten, np.empty(grow, np.uint16)])
+            rgb = None if rgb is None else np.concatenate([rgb, np.empty((grow, 3), np.uint16)])
+            n = filled + k
+        sl = slice(filled, filled + k)
+        _local_columns(chunk, origin, scale, out=xyz[sl])
+        cls[sl] = np.asarray(chunk.classification)
+        if inten is not None:
+            inten[sl] = np.asarray(chunk.intensity)
+        if rgb is not None:
+            for i, c in enumerate(("red", "green", "blue")):
+                rgb[sl, i] = np.asarray(getattr(chunk, c))
+        filled += k
+    part = PointTile(
+        xyz_m=xyz[:filled], intensity=None if inten is None else inten[:filled],
+        classification=cls[:filled], crs=the_crs, origin=origin,
+        horizontal_unit_m=units.horizontal_unit_m, vertical_unit_m=units.vertical_unit_m,
+        source=name, rgb=None if rgb is None else rgb[:filled])
+    return _join([part], name, "")
 
 
 def read_boxes(
@@ -224,8 +317,15 @@ def read_boxes(
     *,
     crs: str | int | pyproj.CRS | None = None,
     chunk_points: int = DEFAULT_CHUNK_POINTS,
+    origin: np.ndarray | None = None,
+    allow_empty: bool = False,
+    warn_units: bool = True,
 ) -> list[PointTile]:
     """The points inside each of several boxes, read in one streaming pass over the file.
+
+    Only the points inside some box are converted (the test runs on the raw integer
+    coordinates first), so reading a few crops from a large tile costs little more
+    than decompressing it.
 
     Parameters
     ----------
@@ -235,20 +335,36 @@ def read_boxes(
         ``(xmin, ymin, xmax, ymax)`` rows in CRS units (boxes may overlap).
     crs, chunk_points
         As in :func:`read_tile`.
+    origin : (3,) float, optional
+        Local origin of the returned tiles (CRS units; default the header minimum).
+    allow_empty : bool
+        Return an empty tile for a box without points instead of raising.
+    warn_units : bool
+        As in :func:`iter_chunks`.
 
     Raises
     ------
     LasReadError
-        Also when a box holds no point.
+        When a box holds no point (unless *allow_empty*), or the file is unreadable.
     """
     name = _name(source)
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    frame, dims, _, records = _records(source, crs, chunk_points, origin, warn_units)
     parts: list[list[PointTile]] = [[] for _ in boxes]
-    for tile in iter_chunks(source, crs=crs, chunk_points=chunk_points):
-        xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+    like = None
+    for chunk in records:
+        near = _raw_box_mask(chunk, boxes)
+        tile = _chunk_tile(chunk, frame, dims, name, keep=near)
+        like = tile
+        xy = tile.to_crs_xy(tile.xyz_m)
         for k, (xmin, ymin, xmax, ymax) in enumerate(boxes):
             keep = (xy[:, 0] >= xmin) & (xy[:, 1] >= ymin) & (xy[:, 0] <= xmax) & (xy[:, 1] <= ymax)
             parts[k].append(tile.subset(keep))
+    if allow_empty:
+        if like is None:
+            raise LasReadError(f"{name}: no points in the file")
+        return [p[0].subset(np.zeros(0, bool)) if sum(len(q) for q in p) == 0
+                else _join(p, name, "") for p in parts]
     return [_join(p, name, " inside the requested bounds") for p in parts]
 
 
@@ -257,20 +373,24 @@ def _join(parts: list[PointTile], name: str, where: str) -> PointTile:
     if not parts or sum(len(p) for p in parts) == 0:
         raise LasReadError(f"{name}: no points" + (where or " in the file"))
     first = parts[0]
-    inten = None if any(p.intensity is None for p in parts) else np.concatenate(
+
+    def cat(arrays):
+        return arrays[0] if len(arrays) == 1 else np.concatenate(arrays)
+
+    inten = None if any(p.intensity is None for p in parts) else cat(
         [p.intensity for p in parts]
     )
     if inten is not None and not inten.any():
         log.warning("%s: every intensity value is 0; treating it as having no intensity", name)
         inten = None
-    rgb = None if any(p.rgb is None for p in parts) else np.concatenate([p.rgb for p in parts])
-    xyz = np.concatenate([p.xyz_m for p in parts])
+    rgb = None if any(p.rgb is None for p in parts) else cat([p.rgb for p in parts])
+    xyz = cat([p.xyz_m for p in parts])
     if not np.isfinite(xyz).all():
         raise InputDataError(f"{name}: some coordinates are NaN or infinite")
     return PointTile(
         xyz_m=xyz,
         intensity=inten,
-        classification=np.concatenate([p.classification for p in parts]),
+        classification=cat([p.classification for p in parts]),
         crs=first.crs,
         origin=first.origin,
         horizontal_unit_m=first.horizontal_unit_m,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rampgis.boxes import CROP_GROW_FRACTION, CROP_MIN_MARGIN_M, grow_box
-from rampgis.errors import InputDataError, LasReadError, RampgisError
+from rampgis.errors import InputDataError, RampgisError
 from rampgis.pipeline.labels import (
     CLUSTER_CODES,
     CLUSTER_EPS_M,
@@ -192,7 +192,7 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
     (:meth:`TileIndex.keep_mask`). A box inside this tile's footprint is cut from this
     tile alone.
     """
-    xy = tile.to_crs_coords(tile.xyz_m)[:, :2] if xy is None else xy
+    xy = tile.to_crs_xy(tile.xyz_m) if xy is None else xy
     parts: list[list] = [[] for _ in boxes]
     reads: dict[str, list[int]] = {}
     for k, box in enumerate(boxes):
@@ -200,7 +200,7 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
         if _box_inside(box, info.bounds):
             parts[k].append(mine)
             continue
-        keep = index.keep_mask(info.source, mine.to_crs_coords(mine.xyz_m)[:, :2])
+        keep = index.keep_mask(info.source, mine.to_crs_xy(mine.xyz_m))
         parts[k].append(mine.subset(keep))
         for other in index.intersecting(box):
             if other.source != info.source:
@@ -214,25 +214,17 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
                         info.source, other.source, exc)
             continue
         for k, part in zip(ks, got, strict=True):
-            keep = index.keep_mask(other.source, part.to_crs_coords(part.xyz_m)[:, :2])
+            keep = index.keep_mask(other.source, part.to_crs_xy(part.xyz_m))
             parts[k].append(part.subset(keep))
     return [_concat(p, tile) for p in parts]
 
 
 def _read_boxes_at(info: TileInfo, boxes, origin, options: RunOptions) -> list:
     """Points of *info*'s file inside each box, on the local *origin* (empty boxes allowed)."""
-    from rampgis.io import iter_chunks
+    from rampgis.io import read_boxes
 
-    out: list[list] = [[] for _ in boxes]
-    like = None
-    for chunk in iter_chunks(info.path, crs=options.crs, origin=origin, warn_units=False):
-        like = chunk
-        cxy = chunk.to_crs_coords(chunk.xyz_m)[:, :2]
-        for k, box in enumerate(boxes):
-            out[k].append(chunk.subset(_in_box(cxy, box)))
-    if like is None:
-        raise LasReadError(f"{info.path}: no points in the file")
-    return [_concat(p, like) for p in out]
+    return read_boxes(info.path, boxes, crs=options.crs, origin=origin, allow_empty=True,
+                      warn_units=False)
 
 
 def _grown(box, options: RunOptions, unit_m: float) -> tuple[float, float, float, float]:
@@ -254,7 +246,7 @@ class _Candidate:
 def _labeled_candidates(tile, info, index, options, stage_s) -> list[_Candidate]:
     """Ramps of a labeled tile: clusters of codes 120-123, followed across tile edges."""
     t0 = time.perf_counter()
-    xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+    xy = tile.to_crs_xy(tile.xyz_m)
     unit = tile.horizontal_unit_m
     eps = options.cluster_eps_m / unit
     ramp_of = cluster_ramp_points(tile.xyz_m[:, :2], tile.classification,
@@ -277,7 +269,7 @@ def _follow_across(tile, info, index, box, options, xy):
     for _ in range(4):
         window = (box[0] - margin, box[1] - margin, box[2] + margin, box[3] + margin)
         crop = mosaic_crops(tile, info, index, [window], options, xy=xy)[0]
-        cxy = crop.to_crs_coords(crop.xyz_m)[:, :2]
+        cxy = crop.to_crs_xy(crop.xyz_m)
         ramp_of = cluster_ramp_points(crop.xyz_m[:, :2], crop.classification,
                                       eps_m=options.cluster_eps_m)
         inside = _in_box(cxy, seed) & (ramp_of >= 0)
@@ -314,7 +306,7 @@ def _only_this_ramp(crop, box, options):
                                   eps_m=options.cluster_eps_m)
     if ramp_of.max(initial=-1) < 1:
         return crop
-    cxy = crop.to_crs_coords(crop.xyz_m)[:, :2]
+    cxy = crop.to_crs_xy(crop.xyz_m)
     inside = _in_box(cxy, box) & (ramp_of >= 0)
     if not inside.any():
         return crop
@@ -408,7 +400,7 @@ def _process(info: TileInfo, index: TileIndex, options: RunOptions, stage_s: dic
             continue
         owned.append((c, ramp_id_at(cx, cy, crs, options.geohash_precision)))
     t = time.perf_counter()
-    xy = tile.to_crs_coords(tile.xyz_m)[:, :2]
+    xy = tile.to_crs_xy(tile.xyz_m)
     crops = mosaic_crops(tile, info, index, [_grown(c.box, options, unit) for c, _ in owned],
                          options, xy=xy)
     stage_s["crop"] = stage_s.get("crop", 0.0) + time.perf_counter() - t

@@ -105,7 +105,7 @@ def moved_figure(result, target_xy: tuple[float, float], angle_rad: float):
 
     centre, target, rot = _motion(result, target_xy, angle_rad)
     ramp = result.ramp
-    xy = ramp.tile.to_crs_coords(ramp.xyz_m)[:, :2]
+    xy = ramp.tile.to_crs_xy(ramp.xyz_m)
     return render_figure((xy - centre) @ rot.T + target, ramp.labels)
 
 

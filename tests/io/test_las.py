@@ -180,3 +180,56 @@ def test_read_boxes_is_read_tile_per_box_in_one_pass(tmp_path, rng):
         assert np.array_equal(got.intensity, one.intensity)
     with pytest.raises(LasReadError, match="inside the requested bounds"):
         read_boxes(path, [boxes[0], (0.0, 0.0, 1.0, 1.0)])
+
+
+@pytest.mark.parametrize("crs", ["EPSG:32610", "EPSG:2226"])
+def test_read_boxes_equals_the_full_read_masked_points_on_the_edges_included(tmp_path, crs):
+    """The raw-integer prefilter drops no point of a box, even points lying exactly on
+    its edges, and converts them to the same bits as the full read."""
+    from rampgis.io import read_boxes
+
+    c = parse_crs(crs)
+    u = crs_units(c).horizontal_unit_m
+    g = np.arange(0, 40) * 0.25  # a 0.25 CRS-unit grid: box edges fall on points
+    x, y = np.meshgrid(g, g)
+    n = x.size
+    origin = np.array([500000.0, 4200000.0, 10.0])
+    tile = PointTile(xyz_m=np.column_stack([x.ravel() * u, y.ravel() * u, np.zeros(n)]),
+                     intensity=np.arange(n, dtype=np.uint16) + 1,
+                     classification=np.full(n, 2, np.uint8), crs=c, origin=origin,
+                     horizontal_unit_m=u, vertical_unit_m=u)
+    path = tmp_path / "grid.laz"
+    write_tile(tile, path)
+    full = read_tile(path)
+    fxy = full.to_crs_xy(full.xyz_m)
+    boxes = [(origin[0] + 1.0, origin[1] + 2.0, origin[0] + 3.5, origin[1] + 4.25),
+             (origin[0] + 9.0, origin[1] + 0.0, origin[0] + 9.75, origin[1] + 9.75)]
+    got = read_boxes(path, boxes, chunk_points=333)
+    for box, part in zip(boxes, got, strict=True):
+        m = (fxy[:, 0] >= box[0]) & (fxy[:, 1] >= box[1]) & (fxy[:, 0] <= box[2]) & (
+            fxy[:, 1] <= box[3])
+        assert m.sum() == len(part) > 0
+        assert np.array_equal(part.xyz_m, full.xyz_m[m])
+        assert np.array_equal(part.intensity, full.intensity[m])
+    if crs == "EPSG:32610":  # in metres the grid's coordinates are exact: 11 x 10 points
+        assert len(got[0]) == 11 * 10
+    empty, shifted = read_boxes(path, [(0.0, 0.0, 1.0, 1.0), boxes[0]], allow_empty=True,
+                                origin=origin)
+    assert len(empty) == 0 and empty.xyz_m.shape == (0, 3)
+    np.testing.assert_allclose(shifted.to_crs_xy(shifted.xyz_m), fxy[
+        (fxy[:, 0] >= boxes[0][0]) & (fxy[:, 1] >= boxes[0][1]) & (fxy[:, 0] <= boxes[0][2])
+        & (fxy[:, 1] <= boxes[0][3])], atol=1e-9)
+
+
+def test_read_tile_fills_one_array_the_same_as_chunked_reads(tmp_path, rng):
+    t = _tile(rng, n=5000)
+    path = tmp_path / "t.laz"
+    write_tile(t, path)
+    whole = read_tile(path, chunk_points=777)
+    parts = list(iter_chunks(path, chunk_points=777, warn_units=False))
+    assert np.array_equal(whole.xyz_m, np.concatenate([p.xyz_m for p in parts]))
+    assert np.array_equal(whole.intensity, np.concatenate([p.intensity for p in parts]))
+    assert np.array_equal(whole.classification,
+                          np.concatenate([p.classification for p in parts]))
+    xy = whole.to_crs_xy(whole.xyz_m)
+    assert np.array_equal(xy, whole.to_crs_coords(whole.xyz_m)[:, :2])
