@@ -32,6 +32,7 @@ import numpy as np
 from affine import Affine
 from scipy import ndimage
 
+from rampgis.bev.bins import column_bounds
 from rampgis.bev.grid import RasterGrid
 from rampgis.errors import InputDataError
 
@@ -195,7 +196,7 @@ class GroundAccumulator:
                 "(e.g. pdal translate with a filters.range on X, Y, Z)"
             )
         cells = np.floor(xyz[:, :2] / self.cell_m).astype(np.int64)
-        lo, hi = cells.min(axis=0), cells.max(axis=0)
+        lo, hi = column_bounds(cells)
         if self.n_cells:
             old = _key_cells(self._keys)
             lo, hi = np.minimum(lo, old.min(axis=0)), np.maximum(hi, old.max(axis=0))
@@ -235,8 +236,7 @@ class GroundAccumulator:
         if self.n_cells == 0:
             raise InputDataError(f"{self.source}: no points to estimate the ground from")
         cells = _key_cells(self._keys)
-        c0, r0 = cells.min(axis=0)
-        c1, r1 = cells.max(axis=0)
+        (c0, r0), (c1, r1) = column_bounds(cells)
         width, height = int(c1 - c0 + 1), int(r1 - r0 + 1)
         # row 0 at the top (north): the cell index along y grows north, rows grow south
         rows = r1 - cells[:, 1]

@@ -24,6 +24,7 @@ import torch
 from affine import Affine
 from torch.nn import functional as F
 
+from rampgis.bev.bins import column_bounds
 from rampgis.bev.grid import RasterGrid
 from rampgis.bev.ground import GroundModel
 from rampgis.bev.onepass import NON_GROUND_CLASSES, render_lattice
@@ -221,7 +222,7 @@ def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[B
                     tile.source)
         return []
     xy = tile.to_crs_xy(tile.xyz_m)
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    lo, hi = column_bounds(xy)
     pad = 1e-6 + (hi - lo == 0) * 0.5 * det.patch_px * det.pixel_size_m / tile.horizontal_unit_m
     lay = patch_layout(
         (lo[0] - pad[0], lo[1] - pad[1], hi[0] + pad[0], hi[1] + pad[1]),

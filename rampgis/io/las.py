@@ -32,6 +32,7 @@ __all__ = [
     "DEFAULT_CHUNK_POINTS",
     "file_crs",
     "iter_chunks",
+    "laz_backend",
     "read_boxes",
     "read_header_crs",
     "read_tile",
@@ -56,10 +57,28 @@ def _name(source: PathOrFile) -> str:
     return getattr(source, "name", "<stream>")
 
 
+def laz_backend() -> laspy.LazBackend | None:
+    """The LAZ decoder for this process: single-threaded lazrs when the process is held
+    to one thread (``OMP_NUM_THREADS=1``, as ``assess`` sets for each of several pool
+    workers on few cores), else laspy's default (lazrs' parallel decoder).
+
+    Two workers on two cores each decoding with two threads only fight over the cores:
+    decoding costs the same CPU either way (1.2 s for 4.8 M points here), and one
+    thread per worker keeps the other stages from waiting on it.
+    """
+    if os.environ.get("OMP_NUM_THREADS", "").strip() == "1" and \
+            laspy.LazBackend.Lazrs.is_available():
+        return laspy.LazBackend.Lazrs
+    return None
+
+
 def _open(source: PathOrFile, **open_kwargs) -> laspy.LasReader:
     """Open *source* for reading; *open_kwargs* go to :func:`laspy.open`
-    (``laz_backend``, ``decompression_selection``)."""
+    (``laz_backend``, ``decompression_selection``; the backend defaults to
+    :func:`laz_backend`)."""
     name = _name(source)
+    if open_kwargs.get("laz_backend") is None:
+        open_kwargs["laz_backend"] = laz_backend()
     if isinstance(source, (str, os.PathLike)):
         p = Path(source)
         if not p.exists():
