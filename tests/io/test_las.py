@@ -233,3 +233,19 @@ def test_read_tile_fills_one_array_the_same_as_chunked_reads(tmp_path, rng):
                           np.concatenate([p.classification for p in parts]))
     xy = whole.to_crs_xy(whole.xyz_m)
     assert np.array_equal(xy, whole.to_crs_coords(whole.xyz_m)[:, :2])
+
+
+def test_laz_backend_is_single_threaded_only_in_one_thread_processes(monkeypatch, tmp_path, rng):
+    from rampgis.io.las import laz_backend
+
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert laz_backend() is None
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    assert laz_backend() is None
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert laz_backend() is laspy.LazBackend.Lazrs
+    t = _tile(rng, n=3000)
+    write_tile(t, tmp_path / "t.laz")
+    one = read_tile(tmp_path / "t.laz")
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    assert np.array_equal(one.xyz_m, read_tile(tmp_path / "t.laz").xyz_m)
