@@ -104,9 +104,11 @@ class RasterGrid:
     def map_to_pixel(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Continuous ``(col, row)`` of map points (pixel corners at integers)."""
         t = self.transform
-        x = np.asarray(x, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
-        return (x - t.c) / t.a, (y - t.f) / t.e
+        col = np.subtract(np.asarray(x, dtype=np.float64), t.c)
+        col /= t.a
+        row = np.subtract(np.asarray(y, dtype=np.float64), t.f)
+        row /= t.e
+        return col, row
 
     def pixel_to_map(self, col, row) -> tuple[np.ndarray, np.ndarray]:
         """Map coordinates of pixel *centres* ``(col, row)`` (integers or continuous)."""
@@ -121,8 +123,9 @@ class RasterGrid:
         Rows/cols of outside points are returned unclipped; use the mask.
         """
         col, row = self.map_to_pixel(x, y)
-        cols = np.floor(col).astype(np.int64)
-        rows = np.floor(row).astype(np.int64)
+        # in place: the fresh arrays of map_to_pixel (allocations cost as much as the work)
+        cols = np.floor(col, out=col).astype(np.int64)
+        rows = np.floor(row, out=row).astype(np.int64)
         inside = (rows >= 0) & (rows < self.height) & (cols >= 0) & (cols < self.width)
         return rows, cols, inside
 
