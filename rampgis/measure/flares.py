@@ -7,11 +7,17 @@ pointing up the flare would add the running slope to the flare slope. Only the p
 on the flare's side of the line are used (the other side is gutter, a different surface), and, when
 labels are given, only the flare's own points (122 left, 123 right) if enough carry them.
 
-Standard error: the line fit's (:attr:`rampgis.measure.lines.LineFit.slope_se`). The
-outer corners P5 / P6 come from the geometry stage without an uncertainty, so the
-line's direction error is not in it; end to end on synthetic ramps (outline settled
-on the labels) 78-80 % of D and E lay within 2 SE of the truth, against 92-95 % on the
-true corners.
+Standard error: the line fit's (:attr:`rampgis.measure.lines.LineFit.slope_se`) and
+what the uncertain direction of the line adds (:func:`direction_se`): the flare rises
+up the ramp as well as along the curb, so a line turned by ``da`` reads its slope
+across (the fit's :attr:`~rampgis.measure.lines.LineFit.cross_slope`, about the running
+slope) times ``da``. The turn comes from the two ends' positions across the line: the
+inner corner P4 / P3 from the bottom edge's standard error where the outline gives one,
+the outer corner P5 / P6 (an extreme labeled point) from the point spacing ``s`` as
+``s / sqrt(12)``, the standard deviation of a position known to one spacing. End to
+end on 40 synthetic ramps (outline settled on the labels) the D and E errors follow
+that term (correlation 0.76), and the truth lies within 2 SE for 0.78-0.80 of them with
+the fit's error alone, 0.95 with the direction's.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from rampgis.measure.params import MeasureParams
 from rampgis.measure.result import Measurements
 from rampgis.ramp import Component
 
-__all__ = ["MIN_FLARE_M", "flare_reference_lines", "measure_flares"]
+__all__ = ["MIN_FLARE_M", "direction_se", "flare_reference_lines", "measure_flares"]
 
 #: A flare whose outer corner reaches less than this along the curb is not measured.
 MIN_FLARE_M = 0.1
@@ -60,14 +66,41 @@ def flare_reference_lines(
     return out
 
 
+def direction_se(fit, ref: RefLine, params: MeasureParams,
+                 inner_se_m: float | None = None) -> float | None:
+    """The slope error (fraction) a flare line's uncertain direction adds (module notes).
+
+    ``None`` when the fit has no slope across (the ``"svd"`` line model) or no points.
+
+    >>> from rampgis.measure.lines import LineFit
+    >>> fit = LineFit(np.zeros((2, 3)), 0.07, 1.5, n_points=600, n_iter=2,
+    ...               half_width_m=0.1, cross_slope=-0.08)
+    >>> ref = RefLine((0.0, 0.0), (1.5, 0.0), side=1)
+    >>> round(direction_se(fit, ref, MeasureParams()) * 100, 3)  # percent
+    0.034
+    >>> round(direction_se(fit, ref, MeasureParams(), inner_se_m=0.01) * 100, 3)
+    0.058
+    """
+    if fit.cross_slope is None or fit.n_points < 1 or not fit.half_width_m > 0:
+        return None
+    run = max(ref.length_m - 2 * params.end_trim_m, 1e-3)
+    area = fit.half_width_m * run * (1 if ref.side else 2)
+    spacing = float(np.sqrt(area / fit.n_points))
+    outer = spacing / np.sqrt(12.0)
+    inner = outer if inner_se_m is None else float(inner_se_m)
+    return abs(fit.cross_slope) * float(np.hypot(inner, outer)) / ref.length_m
+
+
 def measure_flares(
     index: PointIndex,
     frame: RampFrame,
     params: MeasureParams,
     out: Measurements,
     labels: np.ndarray | None = None,
+    inner_se_m: float | None = None,
 ) -> None:
-    """Measure D1 and E1 into *out*."""
+    """Measure D1 and E1 into *out*; *inner_se_m*: standard error of the inner corners'
+    position across the flare lines (the bottom edge's, metres), ``None`` if unknown."""
     refs = flare_reference_lines(frame, labels, params)
     for name, _, outer, _ in _FLARES:
         if name not in refs:
@@ -76,4 +109,8 @@ def measure_flares(
                       "curb")
             out.missing([name], reason)
             continue
-        out.measure(index, refs[name], params, slope=name)
+        fit = out.measure(index, refs[name], params, slope=name)
+        if fit is not None:
+            extra = direction_se(fit, refs[name], params, inner_se_m)
+            if extra is not None:
+                out.widen_se(name, extra)

@@ -153,6 +153,10 @@ class LineFit:
         or a line built without a fit). It is the noise of the fit alone: a surface
         that is not straight along the line shows as scatter, but the position of the
         line (the corners it is built from) is not in it.
+    cross_slope : float or None
+        Signed slope of the surface across the line (fraction, left of start -> end
+        positive) from the ``"plane"`` model's tilt term; ``None`` for ``"svd"``. A line
+        turned by a small angle reads this times the angle on top of its slope.
     """
 
     ends_m: np.ndarray
@@ -162,6 +166,7 @@ class LineFit:
     n_iter: int
     half_width_m: float
     slope_se: float | None = None
+    cross_slope: float | None = None
 
 
 def fit_line_3d(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -436,7 +441,8 @@ def _refine_plane(
     centre = np.array([a[0], a[1], coef[0]])
     direction = np.array([e[0], e[1], coef[1]])
     se = _plane_slope_se(t[keep], lat[keep], z[keep], coef, params.reject_m)
-    return centre, direction / np.linalg.norm(direction), int(keep.sum()), n_iter, se
+    return (centre, direction / np.linalg.norm(direction), int(keep.sum()), n_iter, se,
+            float(coef[2]))
 
 
 def _check_cover(t_kept: np.ndarray, usable_m: float) -> None:
@@ -498,9 +504,10 @@ def refine_line(index: PointIndex, ref: RefLine, params: MeasureParams) -> LineF
     e = (np.asarray(ref.end, float) - a) / ref.length_m
     if params.line_fit == "plane":
         usable = ref.length_m - 2 * params.end_trim_m
-        c, d, n_used, n_iter, slope_se = _refine_plane(pts, a, e, usable, params)
+        c, d, n_used, n_iter, slope_se, cross = _refine_plane(pts, a, e, usable, params)
     else:
         c, d, n_used, n_iter, slope_se = _refine_svd(pts, params)
+        cross = None
     hxy = float(np.hypot(d[0], d[1]))
     if hxy < 1e-6:
         raise NotMeasurable("the fitted line is vertical")
@@ -516,4 +523,5 @@ def refine_line(index: PointIndex, ref: RefLine, params: MeasureParams) -> LineF
         n_iter=n_iter,
         half_width_m=reach,
         slope_se=slope_se,
+        cross_slope=cross,
     )

@@ -180,7 +180,7 @@ def measure_ramp(
     turn_se = {k: float(v) for k, v in (edge_turn_se or {}).items() if v is not None}
     sides = _sides(index, frame, params, lab, out, edge_se) if refine_edges else None
     measure_center(index, frame, params, out, sides, edge_se_m=edge_se)
-    measure_flares(index, frame, params, out, lab)
+    measure_flares(index, frame, params, out, lab, inner_se_m=edge_se.get("bottom"))
     measure_gutter(index, frame, params, out)
     measure_landing(index, frame, params, out, sides,
                     labels=lab if params.landing_ends_from_labels else None, edge_se_m=edge_se,

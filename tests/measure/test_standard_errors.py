@@ -23,8 +23,9 @@ lengths    N 0.956 (90)                    L N 0.915 (177)
 
 and on the seeds below: true corners slopes 0.959 (440), M N 0.967 (60); end to end
 slopes 0.959 (220), widths 0.975 (80), lengths 0.940 (50). End to end the flare
-slopes D and E cover least (0.78-0.80 over 40 seeds: the outer corners carry no
-standard error), the running slope A 0.91, the depth L 0.91.
+slopes D and E covered least (0.78-0.80 over 40 seeds) until their lines' direction
+error entered their standard error (0.94 now, :func:`rampgis.measure.flares.direction_se`);
+the running slope A 0.91, the depth L 0.91.
 """
 
 from __future__ import annotations
@@ -206,3 +207,27 @@ def test_se_shrinks_with_density(end_to_end):
     res_mid, _ = end_to_end[SEED]
     assert res_sparse.measurements is not None and res_mid.measurements is not None
     assert _family_se(res_mid.measurements, "CK") < _family_se(res_sparse.measurements, "CK")
+
+
+FLARE_SEEDS = range(1010, 1030)
+
+
+@pytest.fixture(scope="module")
+def flare_pairs(end_to_end_pairs):
+    """D1 / E1 pairs end to end over 30 seeds (the fixture's 10 and 20 more)."""
+    pairs = [p for p in end_to_end_pairs if p[0] in ("D1", "E1")]
+    for seed in FLARE_SEEDS:
+        ramp, truth = sample_ramp_crop(seed=seed)
+        res = process_ramp(ramp)
+        if res.measurements is not None:
+            pairs += [p for p in _pairs(res.measurements, truth) if p[0] in ("D1", "E1")]
+    return pairs
+
+
+def test_flare_slopes_carry_their_lines_direction_error(flare_pairs):
+    """End to end the flare lines' direction (their outer corners P5 / P6 and the
+    bottom edge) is uncertain; with only the fit's error 0.78-0.80 of D and E lay
+    within 2 SE over 40 seeds, with the direction's 0.94."""
+    cov, n = _coverage(flare_pairs, "DE")
+    assert n >= 50
+    assert BAND[0] <= cov <= BAND[1], f"D/E coverage {cov:.3f} over {n}"
