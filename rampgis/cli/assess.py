@@ -63,6 +63,10 @@ def assess_command(
                                 "ramp (rampgis report --all) when the run ends."),
     report_dir: Path | None = typer.Option(None, "--report-dir", help="Folder of the reports "
                                            "(default: reports/ beside the GeoPackage)."),
+    max_points_in_memory: int = typer.Option(
+        12_000_000, "--max-points-in-memory", min=1,
+        help="Tiles with more points are streamed (bounded memory per worker) instead of "
+             "loaded whole."),
 ) -> None:
     from rampgis.pipeline import assess
 
@@ -79,6 +83,7 @@ def assess_command(
             labels_from_classification=labels_from_classification,
             weights_detector=weights_detector, weights_segmenter=weights_segmenter,
             overwrite=overwrite, progress=progress,
+            max_points_in_memory=max_points_in_memory,
         )
     except RampgisError as exc:
         typer.secho(f"error: {exc}", err=True, fg="red")

@@ -264,18 +264,20 @@ def file_patches(
     crs=None,
     laz_backend=None,
     timings: dict | None = None,
+    max_one_read_points: int = MAX_ONE_READ_POINTS,
 ) -> tuple[list[BevImage], object]:
     """The non-empty BEV patches of a LAS/LAZ file for *det*, and the file's CRS.
 
-    One read of the file (:func:`rampgis.bev.onepass.render_lattice`), or the two-pass
-    streamer for tiles over :data:`MAX_ONE_READ_POINTS` points. A tile of only vegetation
+    One read of the file (:func:`rampgis.bev.onepass.render_lattice`, which keeps the
+    points' coordinates, 27 bytes a point), or the two-pass streamer (bounded memory)
+    for tiles over *max_one_read_points* points. A tile of only vegetation
     / building / noise classes gives no patch; one without intensity logs
     :data:`NO_INTENSITY_MESSAGE`. Seconds per stage go into *timings* when given.
     """
     overlap_m = det.overlap_m(overlap_m)
     source = str(path)
     n = _point_count(path)
-    if n is not None and n > MAX_ONE_READ_POINTS:
+    if n is not None and n > max_one_read_points:
         patches = list(iter_patches(path, crs=crs, patch_size_m=det.patch_m,
                                     overlap_m=overlap_m, canvas_px=det.patch_px,
                                     bands=det.bands))
@@ -398,6 +400,7 @@ def detect_tile(
     mask_threshold: float = 0.4,
     relative: float = 0.0,
     timings: dict | None = None,
+    max_one_read_points: int = MAX_ONE_READ_POINTS,
 ):
     """Detect ramps in one tile.
 
@@ -434,6 +437,9 @@ def detect_tile(
     timings
         When given, filled with seconds per stage (``read``, ``ground``, ``bands``,
         ``encode``, ``network``, ``merge``; files only for the first four).
+    max_one_read_points
+        Files with more points are streamed in two passes with bounded memory instead
+        of read once (paths only; :func:`file_patches`).
 
     A file is read once (:func:`file_patches`). A tile without intensity is detected from
     its height and density (the intensity band repeats the height band, as in training)
@@ -460,7 +466,8 @@ def detect_tile(
     else:
         source = str(path_or_tile)
         patches, out_crs = file_patches(path_or_tile, det, overlap_m=overlap_m, crs=crs,
-                                        timings=timings)
+                                        timings=timings,
+                                        max_one_read_points=max_one_read_points)
     boxes, scores, _ = detect_patches(
         patches, det, score_threshold=score_threshold, calibrated=calibrated,
         decoder=decoder, overlap_m=overlap_m,

@@ -314,6 +314,7 @@ def assess(
     overwrite: bool = False,
     progress: bool = True,
     on_result: Callable | None = None,
+    max_points_in_memory: int | None = None,
 ) -> RunSummary:
     """Find, measure and judge every curb ramp of a set of tiles into one GeoPackage.
 
@@ -344,6 +345,9 @@ def assess(
         Show a progress bar (tiles, ramps, points/s, ETA).
     on_result
         Called with each TileResult after it is written.
+    max_points_in_memory
+        Tiles with more points are streamed instead of loaded whole (see
+        :attr:`~rampgis.pipeline.tasks.RunOptions.max_points_in_memory`; default 12 M).
 
     Returns
     -------
@@ -361,10 +365,15 @@ def assess(
     output = Path(output)
     if workers is not None and workers < 1:
         raise InputDataError(f"--workers must be at least 1, got {workers}")
+    if max_points_in_memory is not None and max_points_in_memory < 1:
+        raise InputDataError(f"--max-points-in-memory must be at least 1, got "
+                             f"{max_points_in_memory}")
     options = RunOptions(rules=str(rules), crs=crs,
                          labels_from_classification=bool(labels_from_classification),
                          weights_detector=str(weights_detector),
-                         weights_segmenter=str(weights_segmenter))
+                         weights_segmenter=str(weights_segmenter),
+                         **({} if max_points_in_memory is None else
+                            {"max_points_in_memory": int(max_points_in_memory)}))
     paths = discover_tiles(inputs)
     _check_output(output)
     index = build_tile_index(paths, crs=crs)

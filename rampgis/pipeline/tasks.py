@@ -17,6 +17,7 @@ import numpy as np
 
 from rampgis.boxes import CROP_GROW_FRACTION, CROP_MIN_MARGIN_M, grow_box
 from rampgis.errors import InputDataError, RampgisError
+from rampgis.io.crs import crs_units
 from rampgis.pipeline.labels import (
     CLUSTER_CODES,
     CLUSTER_EPS_M,
@@ -47,6 +48,13 @@ _GEOHASH = "0123456789bcdefghjkmnpqrstuvwxyz"
 _MAX_RAMP_EXTENT_M = 30.0
 
 
+#: Default :attr:`RunOptions.max_points_in_memory`. A tile held whole peaks at about
+#: 100 bytes a point in a worker (31.9 M points: 3.3 GB, streamed 0.94 GB and 10 % faster;
+#: 4.8 M points: 0.8 GB held, 0.9 GB streamed and 30 % slower), so 12 M keeps a worker
+#: under 2 GB.
+MAX_IN_MEMORY_POINTS = 12_000_000
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """Settings of one run, shared by every tile task (picklable).
@@ -72,6 +80,13 @@ class RunOptions:
         Plan DBSCAN neighbourhood of the labeled ramp points.
     geohash_precision : int
         Characters of the ``ramp_id`` geohash.
+    max_points_in_memory : int
+        A tile with more points (header count) is never loaded whole: detection streams
+        it (:func:`rampgis.detect.detect_tile` on the path) and the crops are read box by
+        box (:func:`rampgis.io.read_boxes`), so a worker's memory is bounded by the
+        rasters and the crops. Smaller tiles are read once and kept (faster: one
+        decompression). Not for ``labels_from_classification``, whose ramps are found
+        from the whole tile's labels.
     """
 
     rules: str = "caltrans"
@@ -84,6 +99,7 @@ class RunOptions:
     min_margin_m: float = CROP_MIN_MARGIN_M
     cluster_eps_m: float = CLUSTER_EPS_M
     geohash_precision: int = 10
+    max_points_in_memory: int = MAX_IN_MEMORY_POINTS
 
 
 def clear_cache() -> None:
@@ -186,17 +202,26 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
                  options: RunOptions, *, xy=None) -> list:
     """The points inside each box (CRS units), from this tile and every tile it touches.
 
-    *tile* is this tile's :class:`~rampgis.io.PointTile` (already in memory); other tiles
-    are read once each for all boxes that reach them, sharing this tile's local origin.
-    Where footprints overlap each location's points come from one tile
-    (:meth:`TileIndex.keep_mask`). A box inside this tile's footprint is cut from this
-    tile alone.
+    *tile* is this tile's :class:`~rampgis.io.PointTile` (already in memory), or ``None``
+    for a tile too large to hold: its boxes are then read from its file like the
+    neighbours'. Other tiles are read once each for all boxes that reach them, sharing
+    this tile's local origin. Where footprints overlap each location's points come from
+    one tile (:meth:`TileIndex.keep_mask`). A box inside this tile's footprint is cut
+    from this tile alone.
     """
-    xy = tile.to_crs_xy(tile.xyz_m) if xy is None else xy
+    if not boxes:
+        return []
+    if tile is None:
+        own = _read_boxes_at(info, boxes, None, options)
+        like = own[0]
+    else:
+        xy = tile.to_crs_xy(tile.xyz_m) if xy is None else xy
+        own = [tile.subset(_in_box(xy, box)) for box in boxes]
+        like = tile
     parts: list[list] = [[] for _ in boxes]
     reads: dict[str, list[int]] = {}
     for k, box in enumerate(boxes):
-        mine = tile.subset(_in_box(xy, box))
+        mine = own[k]
         if _box_inside(box, info.bounds):
             parts[k].append(mine)
             continue
@@ -208,7 +233,7 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
     for source, ks in reads.items():
         other = index[source]
         try:
-            got = _read_boxes_at(other, [boxes[k] for k in ks], tile.origin, options)
+            got = _read_boxes_at(other, [boxes[k] for k in ks], like.origin, options)
         except (RampgisError, OSError) as exc:
             log.warning("%s: neighbour %s not read for a crop across the edge (%s)",
                         info.source, other.source, exc)
@@ -216,7 +241,7 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
         for k, part in zip(ks, got, strict=True):
             keep = index.keep_mask(other.source, part.to_crs_xy(part.xyz_m))
             parts[k].append(part.subset(keep))
-    return [_concat(p, tile) for p in parts]
+    return [_concat(p, like) for p in parts]
 
 
 def _read_boxes_at(info: TileInfo, boxes, origin, options: RunOptions) -> list:
@@ -287,11 +312,16 @@ def _follow_across(tile, info, index, box, options, xy):
     return box
 
 
-def _detected_candidates(tile, options, stage_s) -> list[_Candidate]:
+def _detected_candidates(tile_or_path, options, stage_s) -> list[_Candidate]:
+    """Detections of an in-memory tile, or of a file streamed patch by patch."""
     from rampgis.detect import detect_tile
 
     t0 = time.perf_counter()
-    frame = detect_tile(tile, weights=_detector(options), score_threshold=options.score_threshold)
+    frame = detect_tile(tile_or_path, weights=_detector(options),
+                        score_threshold=options.score_threshold,
+                        **({} if hasattr(tile_or_path, "xyz_m") else {
+                            "crs": options.crs,
+                            "max_one_read_points": options.max_points_in_memory}))
     stage_s["detect"] = stage_s.get("detect", 0.0) + time.perf_counter() - t0
     out = []
     for det_id, score, geom in zip(frame["det_id"], frame["score"], frame.geometry, strict=True):
@@ -380,16 +410,25 @@ def _process(info: TileInfo, index: TileIndex, options: RunOptions, stage_s: dic
     from rampgis.ramp import LabeledRamp
 
     rules = _rules(options)
-    t = time.perf_counter()
-    tile = read_tile(info.path, crs=options.crs)
-    stage_s["read"] = time.perf_counter() - t
-    if len(tile) == 0:
-        raise InputDataError(f"{info.path}: the file holds no points")
-    if options.labels_from_classification:
-        cands = _labeled_candidates(tile, info, index, options, stage_s)
+    streamed = (not options.labels_from_classification
+                and info.n_points > options.max_points_in_memory)
+    if streamed:  # never the whole tile in memory: stream detection, read the crops
+        log.info("%s: %d points, more than %d: streamed", info.source, info.n_points,
+                 options.max_points_in_memory)
+        tile = None
+        cands = _detected_candidates(info.path, options, stage_s)
+        unit = crs_units(index.crs).horizontal_unit_m
     else:
-        cands = _detected_candidates(tile, options, stage_s)
-    unit = tile.horizontal_unit_m
+        t = time.perf_counter()
+        tile = read_tile(info.path, crs=options.crs)
+        stage_s["read"] = time.perf_counter() - t
+        if len(tile) == 0:
+            raise InputDataError(f"{info.path}: the file holds no points")
+        if options.labels_from_classification:
+            cands = _labeled_candidates(tile, info, index, options, stage_s)
+        else:
+            cands = _detected_candidates(tile, options, stage_s)
+        unit = tile.horizontal_unit_m
     crs = index.crs
     owned, detections = [], []
     for c in cands:
@@ -400,9 +439,8 @@ def _process(info: TileInfo, index: TileIndex, options: RunOptions, stage_s: dic
             continue
         owned.append((c, ramp_id_at(cx, cy, crs, options.geohash_precision)))
     t = time.perf_counter()
-    xy = tile.to_crs_xy(tile.xyz_m)
     crops = mosaic_crops(tile, info, index, [_grown(c.box, options, unit) for c, _ in owned],
-                         options, xy=xy)
+                         options)
     stage_s["crop"] = stage_s.get("crop", 0.0) + time.perf_counter() - t
     rows = []
     for (c, rid), crop in zip(owned, crops, strict=True):
@@ -436,6 +474,7 @@ def _process(info: TileInfo, index: TileIndex, options: RunOptions, stage_s: dic
         rows.append(RampRow(ramp_id=rid, source=info.source, detection_score=c.score,
                             result=result, det_id=c.det_id))
     log.info("%s: %d ramp(s) measured of %d found", info.source, len(rows), len(cands))
-    return TileResult(source=info.source, n_points=len(tile), footprint=info.footprint(),
+    n_points = info.n_points if tile is None else len(tile)
+    return TileResult(source=info.source, n_points=n_points, footprint=info.footprint(),
                       status="done", error=None, elapsed_s=0.0, ramps=rows,
                       detections=detections, stage_s=stage_s)
