@@ -60,6 +60,15 @@ STRIP_M = 0.10
 #: Fewest labeled points in a strip, and fewest strips for an edge.
 MIN_STRIP_POINTS = 12
 MIN_STRIPS = 3
+#: Fewest flare points beyond a strip of a side edge that refine it (the sides give the
+#: widths). With 12, the strips' own count, a 10 cm strip of a 300-500 pts/m2 crop
+#: rarely had them (about 7 lie within reach at 300), the center labels alone were left,
+#: and settled widths came out 1.0 in (500 pts/m2) to 2.3 in (300) too narrow on
+#: synthetic ramps; with 4 the bias is 0.04 in at 500 and -0.4 in at 300, unchanged at
+#: 1 000 and up. The top and bottom edges keep :data:`MIN_STRIP_POINTS`: beyond them lie
+#: the curb face and lip (gutter) or a landing whose few labeled points turned the top
+#: edge of woodlandADA_r8 by 11.6 degrees.
+MIN_SIDE_OTHER_POINTS = 4
 #: Reach beyond a strip's edge of the other labels' points that refine it.
 OTHER_REACH_M = 0.25
 #: Strips start this far inside the other two edges (the corners' neighbourhood mixes
@@ -107,6 +116,7 @@ class Outline:
 def edge_line(
     along: np.ndarray, across: np.ndarray, span: tuple[float, float], upper: bool,
     other_along: np.ndarray | None = None, other_across: np.ndarray | None = None,
+    min_other: int = MIN_STRIP_POINTS,
 ) -> tuple[np.ndarray, float] | None:
     """Line ``across = c0 + c1 along`` through the edge of a labeled point set.
 
@@ -119,12 +129,15 @@ def edge_line(
     upper : bool
         The edge bounds the points from above (``True``) or below in *across*.
     other_along, other_across : (m,) arrays, optional
-        Points of other labels: where :data:`MIN_STRIP_POINTS` of them lie within
+        Points of other labels: where *min_other* of them lie within
         :data:`OTHER_REACH_M` beyond a strip's edge, their own edge (estimated the same
         way from the other side) is averaged in. The label boundary lies between the
         last point of one label and the first of the next, so each side alone sits
         inside by part of the point spacing (-0.6 in on the width of synthetic ramps
         at 1 500 pts/m2); the two biases cancel.
+    min_other : int
+        Fewest such points per strip (default :data:`MIN_STRIP_POINTS`;
+        :data:`MIN_SIDE_OTHER_POINTS` for the side edges).
 
     Returns
     -------
@@ -137,13 +150,14 @@ def edge_line(
     >>> bool(abs(coef[0] - 1.2) < 0.01), bool(abs(coef[1]) < 0.01), se < 0.005
     (True, True, True)
     """
-    fit = _edge_fit(along, across, span, upper, other_along, other_across)
+    fit = _edge_fit(along, across, span, upper, other_along, other_across, min_other)
     return None if fit is None else (fit[0], fit[1])
 
 
 def _edge_fit(
     along: np.ndarray, across: np.ndarray, span: tuple[float, float], upper: bool,
     other_along: np.ndarray | None = None, other_across: np.ndarray | None = None,
+    min_other: int = MIN_STRIP_POINTS,
 ) -> tuple[np.ndarray, float, float] | None:
     """:func:`edge_line` with the standard error of the direction ``c1`` as well."""
     lo, hi = span
@@ -161,7 +175,7 @@ def _edge_fit(
             o = other_across[(other_along >= a0) & (other_along < a0 + STRIP_M)]
             o = o[np.abs(o - edge) < OTHER_REACH_M]
             o = o[o > np.median(across[s])] if upper else o[o < np.median(across[s])]
-            if len(o) >= MIN_STRIP_POINTS:
+            if len(o) >= min_other:
                 edge = 0.5 * (edge + spread_edge(o, not upper))
         centers.append(a0 + 0.5 * STRIP_M)
         edges.append(edge)
@@ -212,8 +226,10 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
             ("right", cv, cu, (v_lo + dv, v_hi - dv), True),
             ("bottom", cu, cv, (u_lo + du, u_hi - du), False),
         ):
-            o_al, o_ac = (ov, ou) if name in ("left", "right") else (ou, ov)
-            fit = _edge_fit(along, across, span, upper, o_al, o_ac)
+            side = name in ("left", "right")
+            o_al, o_ac = (ov, ou) if side else (ou, ov)
+            fit = _edge_fit(along, across, span, upper, o_al, o_ac,
+                            MIN_SIDE_OTHER_POINTS if side else MIN_STRIP_POINTS)
             if fit is not None:
                 edges[name], ses[name], turns[name] = fit
         if ramp_only.sum() >= MIN_STRIPS * MIN_STRIP_POINTS:

@@ -442,3 +442,19 @@ def test_sparse_field_ramp_fails_qc_on_density(field_results):
                         for r in res.geometry.qc.reasons) if m]
     assert len(dens) == 1, res.geometry.qc.reasons
     assert 180 <= int(dens[0].group(1)) <= 260
+
+
+@pytest.mark.parametrize("density", [400.0, 600.0])
+def test_settled_widths_are_not_biased_on_sparse_crops(density):
+    """On 400-600 pts/m2 crops the neighbouring labels still refine each edge: the
+    settled widths were 1-2 in too narrow when only 12 or more neighbour points in a
+    strip were used (the center labels alone sit inside by part of the spacing)."""
+    err = []
+    for seed in (5000, 5001, 5002, 5003):
+        ramp, truth = sample_ramp_crop(seed=seed, density_pts_m2=density)
+        res = process.process_ramp(ramp, geometry_params=GeometryParams(
+            min_density_pts_m2=100.0))
+        err.extend(width_errors(res, truth))
+    err = np.asarray(err)
+    assert abs(err.mean()) <= 0.5, f"mean C error {err.mean():+.2f} in at {density:.0f} pts/m2"
+    assert np.abs(err).max() <= 1.5, np.round(err, 2)
