@@ -65,11 +65,16 @@ class GeometryParams:
              1000  0.02  0.08  0.07  0.08  0.05  0.03  0.62  0.60  0.74   0.69
              1500  0.02  0.08  0.07  0.06  0.04  0.04  0.71  1.04  0.65   0.62
 
-        Below 500 pts/m² the landing depth error (L) grows four- to six-fold and the
-        landing is sometimes not measured at all; the slopes stay within 0.15 pct
-        points from 300 pts/m² up. 500 pts/m² is kept (it also leaves about 12 points
-        in the 3 in ball of the local-normal check). The widths (C, K) miss the
-        0.5 in target at every density: that error is not a density effect.
+        That table is of the geometry's own corners. As ``process_ramp`` measures
+        labeled ramps (outline settled on the labels, the side edges refined by the
+        flare labels down to 4 points a strip, G and H as levels), 57 synthetic ramps at
+        300 pts/m² (seeds 5000-5059) gave slopes within 0.24 pct points MAE, C 0.57-0.65
+        in, K 0.56-0.62 in, L 1.8-1.9 in, the truth within 2 SE for 0.91 of slopes, 0.85
+        of widths and 0.76 of lengths, and no ramp called compliant whose truth is not;
+        at 400 pts/m² C 0.31 in and L 1.46 in. 300 pts/m² is the floor (it was 500, set
+        when the settled widths were still 1-2.3 in narrow below 500 and L off by 3-5 in):
+        below it the field-sheet ramp woodlandADA_r10 (216 pts/m²) reads A2 6.73 % where
+        the inspector measured 8.31 %.
     max_edge_parallel_deg : float
         Largest angle between the top (P1-P2) and bottom (P4-P3) edges.
     max_side_parallel_deg : float
@@ -128,7 +133,7 @@ class GeometryParams:
     dbscan_min_samples: int = 5
     dbscan_voxel_m: float = feet_to_m(2) / 8
     min_points_per_component: int = 30
-    min_density_pts_m2: float = 500.0
+    min_density_pts_m2: float = 300.0
     max_edge_parallel_deg: float = 10.0
     max_side_parallel_deg: float = 8.0
     max_corner_angle_dev_deg: float = 45.0

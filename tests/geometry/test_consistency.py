@@ -311,7 +311,7 @@ def test_rejudge_runs_the_corner_checks_on_the_new_corners():
 def test_rejudge_keeps_the_density_verdict():
     qc = judge(SQUARE[:4], 216.0, GeometryParams())
     again = rejudge(qc, SQUARE[:4])
-    assert again.reasons == ["surface density 216 pts/m2 is below 500 pts/m2"]
+    assert again.reasons == ["surface density 216 pts/m2 is below 300 pts/m2"]
     assert again.density_pts_m2 == 216.0
 
 

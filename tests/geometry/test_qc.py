@@ -86,7 +86,7 @@ def with_z(quad: np.ndarray, z: float | np.ndarray = 0.0) -> np.ndarray:
 
 def test_default_thresholds_are_the_documented_ones() -> None:
     p = GeometryParams()
-    assert p.min_density_pts_m2 == 500.0
+    assert p.min_density_pts_m2 == 300.0
     assert p.max_edge_parallel_deg == 10.0
     assert p.max_side_parallel_deg == 8.0
     assert p.max_corner_angle_dev_deg == 45.0
@@ -432,15 +432,15 @@ def test_square_dense_ramp_passes_with_all_values_recorded() -> None:
     assert qc.side_parallelism_deg == 0.0
 
 
-def test_density_threshold_default_500() -> None:
+def test_density_threshold_default_300() -> None:
     corners = with_z(rectangle())
-    assert judge(corners, 500.0).passed is True
-    assert judge(corners, 500.0).reasons == []
-    qc = judge(corners, 499.4)
+    assert judge(corners, 300.0).passed is True
+    assert judge(corners, 300.0).reasons == []
+    qc = judge(corners, 299.4)
     assert qc.passed is False
-    assert qc.reasons == ["surface density 499 pts/m2 is below 500 pts/m2"]
+    assert qc.reasons == ["surface density 299 pts/m2 is below 300 pts/m2"]
     qc = judge(corners, 201.0)
-    assert qc.reasons == ["surface density 201 pts/m2 is below 500 pts/m2"]
+    assert qc.reasons == ["surface density 201 pts/m2 is below 300 pts/m2"]
     assert qc.density_pts_m2 == 201.0
 
 
@@ -618,11 +618,11 @@ def test_single_bad_corner_is_named_by_its_index() -> None:
 def test_reasons_keep_their_order_and_earlier_failures_come_first() -> None:
     corners = np.vstack([with_z(top_tilted(12.0)), [[np.nan] * 3, [1.0, 2.0, 0.0]]])
     earlier = ["too few points in the left flare"]
-    qc = judge(corners, 300.0, reasons=earlier)
+    qc = judge(corners, 250.0, reasons=earlier)
     assert qc.reasons == [
         "too few points in the left flare",
         "corner P5 not found",
-        "surface density 300 pts/m2 is below 500 pts/m2",
+        "surface density 250 pts/m2 is below 300 pts/m2",
         "top and bottom edges differ by 12.0 deg (> 10 deg)",
     ]
     assert qc.prior_reasons == earlier
@@ -794,22 +794,22 @@ def test_stats_dict_round_trip() -> None:
 
 
 def test_rejudge_keeps_density_and_prior_reasons_and_adds_extras() -> None:
-    first = judge(with_z(top_tilted(15.0)), 450.0, reasons=["plane fit of the landing failed"])
+    first = judge(with_z(top_tilted(15.0)), 250.0, reasons=["plane fit of the landing failed"])
     assert first.reasons == ["plane fit of the landing failed",
-                             "surface density 450 pts/m2 is below 500 pts/m2",
+                             "surface density 250 pts/m2 is below 300 pts/m2",
                              "top and bottom edges differ by 15.0 deg (> 10 deg)"]
     again = rejudge(first, with_z(side_tilted(9.0)), extra_reasons=["corners cut the ramp"])
     assert again.reasons == ["plane fit of the landing failed", "corners cut the ramp",
-                             "surface density 450 pts/m2 is below 500 pts/m2",
+                             "surface density 250 pts/m2 is below 300 pts/m2",
                              "side edges P4-P1 and P3-P2 differ by 9.0 deg (> 8 deg)"]
     assert again.prior_reasons == ["plane fit of the landing failed"]
-    assert again.density_pts_m2 == 450.0
+    assert again.density_pts_m2 == 250.0
     assert again.side_parallelism_deg == pytest.approx(9.0)
     assert again.edge_parallelism_deg == pytest.approx(0.0, abs=1e-12)
     # judged a third time the extras of the second do not stack
     third = rejudge(again, with_z(rectangle()))
     assert third.reasons == ["plane fit of the landing failed",
-                             "surface density 450 pts/m2 is below 500 pts/m2"]
+                             "surface density 250 pts/m2 is below 300 pts/m2"]
     assert third.prior_reasons == ["plane fit of the landing failed"]
 
 

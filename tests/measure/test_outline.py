@@ -438,7 +438,7 @@ def test_field_ramps_widths_and_slopes(field_results):
 def test_sparse_field_ramp_fails_qc_on_density(field_results):
     res, _ = field_results[SPARSE]
     assert res.verdict.status == "qc_failed" and res.measurements is None
-    dens = [m for m in (re.fullmatch(r"surface density (\d+) pts/m2 is below 500 pts/m2", r)
+    dens = [m for m in (re.fullmatch(r"surface density (\d+) pts/m2 is below 300 pts/m2", r)
                         for r in res.geometry.qc.reasons) if m]
     assert len(dens) == 1, res.geometry.qc.reasons
     assert 180 <= int(dens[0].group(1)) <= 260

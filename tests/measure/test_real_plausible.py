@@ -35,21 +35,21 @@ MAX_BYTES = 2_100_000
 _DENSITY = "surface density # pts/m2 is below # pts/m2"
 #: QC reasons per crop, numbers masked (``()``: QC passes).
 QC: dict[str, tuple[str, ...]] = {
-    "ALA61_run1_Left_gnd_0": (_DENSITY,),
+    "ALA61_run1_Left_gnd_0": (),  # 342 pts/m2: kept since the floor is 300
     "ChicoADA144_r3_Left_GND_2": (_DENSITY,),
-    # the paper's corners on a sparse crop: with 100 isolation trees they also cut into
-    # the ramp and broke its parallelism; with 32 only the top edge's search fails
+    # the paper's corners on a sparse crop (434 pts/m2): with 100 isolation trees they
+    # also cut into the ramp and broke its parallelism; with 32 only the top edge's
+    # search fails
     "GLE32_Run1a_Left_gnd_2_0": (
         "top edge: too few points beyond the center ramp (the paper's corners are used)",
-        _DENSITY,
     ),
     "NAP121_7_Left_gnd_0": (_DENSITY,),
     "SF1_19_run3_1_Left_gnd_3_2": (),
     "SF1_19_run3_1_Left_gnd_3_6": (),
-    "SF1_19_run3_1_Right_gnd_2_1": (_DENSITY,),
+    "SF1_19_run3_1_Right_gnd_2_1": (),  # 317 pts/m2
     "SF1_19_run3_1_Right_gnd_3_5": (),
     "wdlndADA070324_r3_Right_GND_sp_4_4": (),
-    "wdlndADA070324_r6_Left_GND_sp_2_10": (_DENSITY,),
+    "wdlndADA070324_r6_Left_GND_sp_2_10": (),  # 361 pts/m2
     "wdlndADA070324_r9_Right_GND_6": (),
     "woodlandADA_r12_Left_GND_22": (),
     "woodlandADA_r4_Right_GND_60": (),
@@ -100,7 +100,7 @@ def passing(results):
 
 @pytest.mark.real
 def test_qc_outcome_per_crop(results):
-    """The crops of :data:`QC` (8 of 14 pass), each with its reasons."""
+    """The crops of :data:`QC` (11 of 14 pass), each with its reasons."""
     got = {n: tuple(mask_numbers(r) for r in res.geometry.qc.reasons)
            for n, (res, _) in results.items()}
     diff = {n: got.get(n) for n in set(got) | set(QC) if got.get(n) != QC.get(n)}
@@ -112,9 +112,9 @@ def test_qc_outcome_per_crop(results):
 
 @pytest.mark.real
 def test_density_reason_matches_the_data(results):
-    """Recomputed densities: 135-417 pts/m2 on the 7 crops that fail on density
-    (reported 145-434), 499-1073 on the others (threshold 500: the two at 499 and 524
-    lie inside the margin and are not judged); reported / recomputed 1.00-1.08."""
+    """Recomputed densities: 135-417 pts/m2 on the 7 sparsest crops (reported 145-434;
+    with the threshold at 300 those below 270 must fail on density, those above 333
+    must not), 499-1073 on the others; reported / recomputed 1.00-1.08."""
     threshold = GeometryParams().min_density_pts_m2
     bad = []
     for name, (res, dens) in results.items():
@@ -135,7 +135,7 @@ def test_density_reason_matches_the_data(results):
 def test_measured_values_are_plausible(passing):
     """Every value of a crop that passes QC lies in :data:`RANGES`, or is ``None`` with
     a reason where it is ``None`` now."""
-    assert len(passing) == 8
+    assert len(passing) == 11
     bad = []
     for name, res in passing.items():
         m = res.measurements
