@@ -70,10 +70,12 @@ def test_map_is_a_real_image_with_status_colours(result):
         return int((np.abs(px - rgb).max(axis=-1) <= 2).sum())
 
     present = {s for s, n in result.counts.items() if n}
-    absent = set(demo.STATUS_ORDER) - present
-    legend_only = max((n_pixels(s) for s in absent), default=0)  # a legend patch alone
+    # a legend patch alone, from a colour no other map element shares (the grey of
+    # qc_failed is also that of grid lines and text)
+    absent = set(demo.STATUS_ORDER) - present - {"qc_failed"}
+    legend_only = max((n_pixels(s) for s in absent), default=0)
     for s in present:
-        assert n_pixels(s) > legend_only + 50, s
+        assert n_pixels(s) > legend_only + 50, (s, n_pixels(s), legend_only)
 
 
 def test_summary_matches_geopackage(result, app, monkeypatch):
