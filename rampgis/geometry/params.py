@@ -69,8 +69,9 @@ class GeometryParams:
         labeled ramps (outline settled on the labels, the side edges refined by the
         flare labels down to 4 points a strip, G and H as levels), 57 synthetic ramps at
         300 pts/m² (seeds 5000-5059) gave slopes within 0.24 pct points MAE, C 0.57-0.65
-        in, K 0.56-0.62 in, L 1.8-1.9 in, the truth within 2 SE for 0.91 of slopes, 0.85
-        of widths and 0.76 of lengths, and no ramp called compliant whose truth is not;
+        in, K 0.56-0.62 in, L 1.8-1.9 in (1.4 in once the top edge too was refined by the
+        landing labels, seeds 5000-5029), the truth within 2 SE for 0.91 of slopes, 0.85
+        of widths and 0.76 of lengths (0.85), and no ramp called compliant whose truth is not;
         at 400 pts/m² C 0.31 in and L 1.46 in. 300 pts/m² is the floor (it was 500, set
         when the settled widths were still 1-2.3 in narrow below 500 and L off by 3-5 in):
         below it the field-sheet ramp woodlandADA_r10 (216 pts/m²) reads A2 6.73 % where

@@ -60,14 +60,15 @@ STRIP_M = 0.10
 #: Fewest labeled points in a strip, and fewest strips for an edge.
 MIN_STRIP_POINTS = 12
 MIN_STRIPS = 3
-#: Fewest flare points beyond a strip of a side edge that refine it (the sides give the
-#: widths). With 12, the strips' own count, a 10 cm strip of a 300-500 pts/m2 crop
-#: rarely had them (about 7 lie within reach at 300), the center labels alone were left,
-#: and settled widths came out 1.0 in (500 pts/m2) to 2.3 in (300) too narrow on
-#: synthetic ramps; with 4 the bias is 0.04 in at 500 and -0.4 in at 300, unchanged at
-#: 1 000 and up. The top and bottom edges keep :data:`MIN_STRIP_POINTS`: beyond them lie
-#: the curb face and lip (gutter) or a landing whose few labeled points turned the top
-#: edge of woodlandADA_r8 by 11.6 degrees.
+#: Fewest flare (or, for the top edge, landing) points beyond a strip of a side or the
+#: top edge that refine it. With 12, the strips' own count, a 10 cm strip of a 300-500
+#: pts/m2 crop rarely had them (about 7 lie within reach at 300), the center labels
+#: alone were left, and on synthetic ramps the settled widths came out 1.0 in (500
+#: pts/m2) to 2.3 in (300) too narrow and the landing depth 1.6 in too long (300); with 4
+#: the width bias is 0.04 in at 500 and -0.5 in at 300, the depth's 0.85 in at 300,
+#: unchanged at 1 000 and up. The bottom edge keeps :data:`MIN_STRIP_POINTS`: beyond it
+#: lie the curb face and the gutter lip, whose few labeled points turned the bottom edge
+#: of woodlandADA_r8 by 11.6 degrees against the top.
 MIN_SIDE_OTHER_POINTS = 4
 #: Reach beyond a strip's edge of the other labels' points that refine it.
 OTHER_REACH_M = 0.25
@@ -235,7 +236,7 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
         if ramp_only.sum() >= MIN_STRIPS * MIN_STRIP_POINTS:
             land = lab == int(Component.LANDING)
             fit = _edge_fit(uv[ramp_only, 0], uv[ramp_only, 1], (u_lo + du, u_hi - du), True,
-                            uv[land, 0], uv[land, 1])
+                            uv[land, 0], uv[land, 1], MIN_SIDE_OTHER_POINTS)
             if fit is not None:
                 edges["top"], ses["top"], turns["top"] = fit
     if "left" in edges and "right" in edges:

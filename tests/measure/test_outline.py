@@ -449,12 +449,16 @@ def test_settled_widths_are_not_biased_on_sparse_crops(density):
     """On 400-600 pts/m2 crops the neighbouring labels still refine each edge: the
     settled widths were 1-2 in too narrow when only 12 or more neighbour points in a
     strip were used (the center labels alone sit inside by part of the spacing)."""
-    err = []
+    err, depth = [], []
     for seed in (5000, 5001, 5002, 5003):
         ramp, truth = sample_ramp_crop(seed=seed, density_pts_m2=density)
         res = process.process_ramp(ramp, geometry_params=GeometryParams(
             min_density_pts_m2=100.0))
         err.extend(width_errors(res, truth))
-    err = np.asarray(err)
+        depth.extend(res.measurements.values[k] - truth.values[k] for k in ("L1", "L2", "L3")
+                     if res.measurements.values.get(k) is not None)
+    err, depth = np.asarray(err), np.asarray(depth)
     assert abs(err.mean()) <= 0.5, f"mean C error {err.mean():+.2f} in at {density:.0f} pts/m2"
     assert np.abs(err).max() <= 1.5, np.round(err, 2)
+    # the top edge, refined by the landing labels the same way: L was 1.6 in long at 300
+    assert len(depth) >= 6 and abs(depth.mean()) <= 1.0, np.round(depth, 2)
