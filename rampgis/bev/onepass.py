@@ -55,6 +55,7 @@ from rampgis.io.las import (
     _READ_ERRORS,
     DEFAULT_CHUNK_POINTS,
     _header_frame,
+    _local_m,
     _name,
     _open,
 )
@@ -172,19 +173,6 @@ def _read_points(path, crs, chunk_points: int, laz_backend) -> _Points:
             ) from exc
     return _Points(xyz[0][:o], xyz[1][:o], xyz[2][:o], None if inten is None else inten[:o],
                    cls[:o], origin, unit, the_crs)
-
-
-def _local_m(raw, scale: float, offset: float, origin: float, unit: float, *, out):
-    """Local metres of raw LAS integers, by the float64 steps of :func:`iter_chunks`.
-
-    ``(raw * scale + offset - origin) * unit``, one IEEE operation after the other (so
-    bit-identical to laspy's scaling then :class:`~rampgis.io.PointTile`'s shift), in *out*.
-    """
-    np.multiply(raw, scale, out=out, dtype=np.float64)
-    out += offset
-    out -= origin
-    out *= unit
-    return out
 
 
 def _to_pixel(v_m: np.ndarray, unit: float, origin: float, c: float, a: float) -> np.ndarray:

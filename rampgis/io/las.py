@@ -152,13 +152,21 @@ def _header_frame(header, crs, name: str, *, origin=None, warn: bool = True):
     return the_crs, units, scale, origin
 
 
+def _local_m(raw, scale: float, offset: float, origin: float, unit: float, *, out):
+    """Local metres of raw LAS integers into *out*: ``(raw * scale + offset - origin) *
+    unit``, one IEEE operation after the other (so bit-identical to laspy's scaling then
+    :class:`~rampgis.io.PointTile`'s shift), without temporaries."""
+    np.multiply(raw, scale, out=out, dtype=np.float64)
+    out += offset
+    out -= origin
+    out *= unit
+    return out
+
+
 def _local_columns(chunk, origin: np.ndarray, scale: np.ndarray, keep=None,
                    out: np.ndarray | None = None) -> np.ndarray:
-    """Local metres ``(n, 3)`` of a laspy point record (or its *keep* subset).
-
-    Column by column in place, ``((X * s + o) - origin) * unit`` in that order: the same
-    bits as laspy's scaled ``x`` shifted and scaled, without its temporaries.
-    """
+    """Local metres ``(n, 3)`` of a laspy point record (or its *keep* subset), column by
+    column with :func:`_local_m`."""
     raws = (chunk.X, chunk.Y, chunk.Z)
     n = len(chunk) if keep is None else int(np.count_nonzero(keep)) if keep.dtype == bool \
         else len(keep)
@@ -167,11 +175,7 @@ def _local_columns(chunk, origin: np.ndarray, scale: np.ndarray, keep=None,
         raw = np.asarray(raw)
         if keep is not None:
             raw = raw[keep]
-        col = out[:, i]
-        np.multiply(raw, chunk.scales[i], out=col)
-        col += chunk.offsets[i]
-        col -= origin[i]
-        col *= scale[i]
+        _local_m(raw, chunk.scales[i], chunk.offsets[i], origin[i], scale[i], out=out[:, i])
     return out
 
 
@@ -306,13 +310,8 @@ def read_tile(
     filled = 0
     for chunk in records:
         k = len(chunk)
-        if filled + k > n:  # a header that undercounts: fall back to growing
-            grow = filled + k - n
-            xyz = np.concatenate([xyz, np.empty((grow, 3))])
-            cls = np.concatenate([cls, np.empty(grow, np.uint8)])
-            inten = None if inten is None else np.concatenate([inten, np.empty(grow, np.uint16)])
-            rgb = None if rgb is None else np.concatenate([rgb, np.empty((grow, 3), np.uint16)])
-            n = filled + k
+        if filled + k > n:  # laspy reads no more than the header's count
+            raise LasReadError(f"{name}: more points than the header says; re-export it")
         sl = slice(filled, filled + k)
         _local_columns(chunk, origin, scale, out=xyz[sl])
         cls[sl] = np.asarray(chunk.classification)

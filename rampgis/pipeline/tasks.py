@@ -317,11 +317,10 @@ def _detected_candidates(tile_or_path, options, stage_s) -> list[_Candidate]:
     from rampgis.detect import detect_tile
 
     t0 = time.perf_counter()
+    # crs and max_one_read_points apply to paths only; an in-memory tile ignores them
     frame = detect_tile(tile_or_path, weights=_detector(options),
-                        score_threshold=options.score_threshold,
-                        **({} if hasattr(tile_or_path, "xyz_m") else {
-                            "crs": options.crs,
-                            "max_one_read_points": options.max_points_in_memory}))
+                        score_threshold=options.score_threshold, crs=options.crs,
+                        max_one_read_points=options.max_points_in_memory)
     stage_s["detect"] = stage_s.get("detect", 0.0) + time.perf_counter() - t0
     out = []
     for det_id, score, geom in zip(frame["det_id"], frame["score"], frame.geometry, strict=True):
