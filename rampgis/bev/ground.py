@@ -35,6 +35,7 @@ from scipy import ndimage
 from rampgis.bev.bins import column_bounds
 from rampgis.bev.grid import RasterGrid
 from rampgis.errors import InputDataError
+from rampgis.io.tile import chunk_slices
 
 __all__ = [
     "GroundModel",
@@ -113,15 +114,23 @@ class GroundModel:
         return out.reshape(np.shape(np.asarray(x, dtype=np.float64)))
 
     def height_above(self, xyz_m) -> np.ndarray:
-        """Height of each point ``(n, 3)`` above the ground, metres."""
+        """Height of each point ``(n, 3)`` above the ground, metres (a slice of
+        :data:`~rampgis.io.tile.PASS_CHUNK_POINTS` at a time)."""
         xyz = np.asarray(xyz_m, dtype=np.float64)
-        return xyz[:, 2] - self.height_at(xyz[:, 0], xyz[:, 1])
+        out = np.empty(len(xyz), dtype=np.float64)
+        for sl in chunk_slices(len(xyz)):
+            part = xyz[sl]
+            np.subtract(part[:, 2], self.height_at(part[:, 0], part[:, 1]), out=out[sl])
+        return out
 
     @classmethod
     def from_points(cls, xyz_m, **kwargs) -> GroundModel:
-        """Ground of an in-memory cloud; keywords as :class:`GroundAccumulator`."""
+        """Ground of an in-memory cloud (a slice at a time; the same minima as one
+        update); keywords as :class:`GroundAccumulator`."""
         acc = GroundAccumulator(**kwargs)
-        acc.update(xyz_m)
+        xyz = getattr(xyz_m, "xyz_m", xyz_m)
+        for sl in chunk_slices(len(xyz)):
+            acc.update(xyz[sl])
         return acc.finish()
 
 

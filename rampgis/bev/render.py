@@ -50,7 +50,7 @@ from rampgis.bev.bins import BandSums, accumulate_bands, accumulate_into
 from rampgis.bev.grid import RasterGrid
 from rampgis.bev.ground import STREET_ABOVE_M, STREET_BELOW_M, GroundModel, street_level_mask
 from rampgis.errors import CRSError, InputDataError
-from rampgis.io.tile import PointTile
+from rampgis.io.tile import PointTile, chunk_slices
 
 __all__ = [
     "BANDS",
@@ -344,13 +344,22 @@ def street_points(
             f"{tile.source}: some coordinates are NaN or infinite; drop them first "
             "(e.g. pdal translate with a filters.range on X, Y, Z)"
         )
-    h = ground.height_above(xyz)
-    keep = street_level_mask(h, below_m, above_m)
-    xy = tile.to_crs_xy(xyz[keep])
-    inten = tile.intensity
-    if inten is not None:
-        inten = inten[keep]
-    return xy, h[keep], inten
+    xys, hs, intens = [], [], []
+    for sl in chunk_slices(len(xyz)):  # a slice at a time: small temporaries
+        h = ground.height_above(xyz[sl])
+        keep = street_level_mask(h, below_m, above_m)
+        xys.append(tile.to_crs_xy(xyz[sl][keep]))
+        hs.append(h[keep])
+        if tile.intensity is not None:
+            intens.append(tile.intensity[sl][keep])
+    if not xys:
+        return np.zeros((0, 2)), np.zeros(0), (None if tile.intensity is None
+                                              else tile.intensity[:0])
+
+    def cat(parts):
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    return cat(xys), cat(hs), (cat(intens) if tile.intensity is not None else None)
 
 
 def check_projected(crs: pyproj.CRS | None, source: str = "input") -> None:

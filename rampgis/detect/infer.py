@@ -221,8 +221,9 @@ def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[B
         log.warning("%s: only vegetation, building or noise points; nothing to detect",
                     tile.source)
         return []
-    xy = tile.to_crs_xy(tile.xyz_m)
-    lo, hi = column_bounds(xy)
+    # CRS bounds from the local ones (the conversion is monotone: the same numbers)
+    lo_m, hi_m = column_bounds(tile.xyz_m[:, :2])
+    lo, hi = tile.to_crs_xy(np.stack([lo_m, hi_m]))
     pad = 1e-6 + (hi - lo == 0) * 0.5 * det.patch_px * det.pixel_size_m / tile.horizontal_unit_m
     lay = patch_layout(
         (lo[0] - pad[0], lo[1] - pad[1], hi[0] + pad[0], hi[1] + pad[1]),

@@ -26,7 +26,7 @@ import pyproj
 
 from rampgis.errors import CRSError, InputDataError, LasReadError, LasWriteError, UnitError
 from rampgis.io.crs import crs_units, parse_crs
-from rampgis.io.tile import PointTile
+from rampgis.io.tile import PointTile, in_box
 
 __all__ = [
     "DEFAULT_CHUNK_POINTS",
@@ -182,7 +182,8 @@ def _local_columns(chunk, origin: np.ndarray, scale: np.ndarray, keep=None,
 def _raw_box_mask(chunk, boxes: np.ndarray) -> np.ndarray:
     """Points of a laspy record inside any of *boxes* (CRS units), tested on the raw
     integer coordinates (no float conversion of the whole chunk)."""
-    x, y = np.asarray(chunk.X), np.asarray(chunk.Y)
+    # contiguous copies: the record's columns are strided views of its points
+    x, y = np.ascontiguousarray(chunk.X), np.ascontiguousarray(chunk.Y)
     sx, sy = chunk.scales[:2]
     ox, oy = chunk.offsets[:2]
     keep = np.zeros(len(x), dtype=bool)
@@ -220,8 +221,25 @@ def _chunk_tile(chunk, frame, dims: set, name: str, keep=None) -> PointTile:
     )
 
 
-def _records(source: PathOrFile, crs, chunk_points: int, origin, warn_units: bool):
-    """``(frame, dims, n_points, record iterator)`` of a file, errors named."""
+def _empty_tile(frame, dims: set, name: str) -> PointTile:
+    """A tile of no points with the file's frame and attributes."""
+    the_crs, units, _, origin = frame
+    return PointTile(
+        xyz_m=np.zeros((0, 3)), classification=np.zeros(0, np.uint8),
+        intensity=np.zeros(0, np.uint16) if "intensity" in dims else None,
+        rgb=np.zeros((0, 3), np.uint16) if {"red", "green", "blue"} <= dims else None,
+        crs=the_crs, origin=origin, horizontal_unit_m=units.horizontal_unit_m,
+        vertical_unit_m=units.vertical_unit_m, source=name)
+
+
+def _records(source: PathOrFile, crs, chunk_points: int, origin, warn_units: bool,
+             boxes: np.ndarray | None = None):
+    """``(frame, dims, n_points, record iterator)`` of a file, errors named.
+
+    With *boxes*, the iterator may skip records holding no point inside any box (a
+    layered LAZ file, :func:`_box_runs`); every point inside is still yielded, in file
+    order.
+    """
     name = _name(source)
     if chunk_points < 1:
         raise InputDataError(f"chunk_points must be positive, got {chunk_points}")
@@ -237,7 +255,15 @@ def _records(source: PathOrFile, crs, chunk_points: int, origin, warn_units: boo
     def records():
         with reader:
             try:
-                yield from reader.chunk_iterator(chunk_points)
+                runs = None if boxes is None else _box_runs(source, header, boxes,
+                                                             chunk_points)
+                if runs is None:
+                    yield from reader.chunk_iterator(chunk_points)
+                    return
+                for start, stop in runs:
+                    reader.seek(start)
+                    for a in range(start, stop, chunk_points):
+                        yield reader.read_points(min(chunk_points, stop - a))
             except _READ_ERRORS as exc:
                 raise LasReadError(
                     f"{name}: the file ends early or is corrupt ({exc}); re-export or re-copy "
@@ -367,7 +393,8 @@ def read_boxes(
     """
     name = _name(source)
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    frame, dims, _, records = _records(source, crs, chunk_points, origin, warn_units)
+    frame, dims, n_points, records = _records(source, crs, chunk_points, origin,
+                                              warn_units, boxes=boxes)
     parts: list[list[PointTile]] = [[] for _ in boxes]
     like = None
     for chunk in records:
@@ -375,15 +402,54 @@ def read_boxes(
         tile = _chunk_tile(chunk, frame, dims, name, keep=near)
         like = tile
         xy = tile.to_crs_xy(tile.xyz_m)
-        for k, (xmin, ymin, xmax, ymax) in enumerate(boxes):
-            keep = (xy[:, 0] >= xmin) & (xy[:, 1] >= ymin) & (xy[:, 0] <= xmax) & (xy[:, 1] <= ymax)
-            parts[k].append(tile.subset(keep))
+        for k, box in enumerate(boxes):
+            parts[k].append(tile.subset(in_box(xy, box)))
     if allow_empty:
-        if like is None:
+        if n_points == 0:
             raise LasReadError(f"{name}: no points in the file")
-        return [p[0].subset(np.zeros(0, bool)) if sum(len(q) for q in p) == 0
+        if like is None:  # no record read: none held a point inside a box
+            like = _empty_tile(frame, dims, name)
+        return [like.subset(np.zeros(len(like), bool)) if sum(len(q) for q in p) == 0
                 else _join(p, name, "") for p in parts]
     return [_join(p, name, " inside the requested bounds") for p in parts]
+
+
+#: Points between two runs below which :func:`_box_runs` reads through instead of
+#: seeking (a seek decodes from the start of its LAZ chunk, 50 000 points by default).
+RUN_MERGE_GAP_POINTS = 50_000
+
+
+def _box_runs(source: PathOrFile, header, boxes: np.ndarray, chunk_points: int):
+    """Runs ``[(start, stop), ...]`` of point indices holding every point of a LAZ file
+    inside some box, found by decoding only the X, Y layer; ``None`` where that does
+    not pay (not a path, not compressed, or a point format 0-5 whose LAZ has no layers).
+
+    LAZ 1.4 (point formats 6-10) compresses each attribute in its own layer, so the
+    coordinates alone decode in about half the time of the whole point (0.9 s against
+    1.6 s for 6 M points here); the points inside the boxes are then decoded whole by
+    seeking to each run. A crop near a neighbour tile's edge costs about half a read.
+    """
+    if not isinstance(source, (str, os.PathLike)) or not header.are_points_compressed \
+            or header.point_format.id < 6:
+        return None
+    selection = laspy.DecompressionSelection.xy_returns_channel()
+    starts, stops = [], []
+    first = 0
+    with _open(source, decompression_selection=selection) as reader:
+        for chunk in reader.chunk_iterator(chunk_points):
+            idx = np.flatnonzero(_raw_box_mask(chunk, boxes))
+            if len(idx):
+                cut = np.flatnonzero(np.diff(idx) > RUN_MERGE_GAP_POINTS)
+                starts.extend((first + idx[np.r_[0, cut + 1]]).tolist())
+                stops.extend((first + idx[np.r_[cut, len(idx) - 1]] + 1).tolist())
+            first += len(chunk)
+    runs: list[tuple[int, int]] = []
+    for a, b in zip(starts, stops, strict=True):  # runs across chunk boundaries join
+        if runs and a - runs[-1][1] <= RUN_MERGE_GAP_POINTS:
+            runs[-1] = (runs[-1][0], b)
+        else:
+            runs.append((a, b))
+    return runs
 
 
 def _join(parts: list[PointTile], name: str, where: str) -> PointTile:

@@ -9,7 +9,35 @@ import pyproj
 
 from rampgis.errors import InputDataError
 
-__all__ = ["PointTile"]
+__all__ = ["PASS_CHUNK_POINTS", "PointTile", "chunk_slices", "in_box"]
+
+#: Points taken at a time by passes over a whole tile (ground minima, heights above
+#: ground, box tests). A slice's temporaries (8 MB a column) are reused by the
+#: allocator; whole-tile temporaries (50 MB a column for 6 M points) are mapped fresh
+#: from the kernel each time, and their first touch cost as much as the arithmetic.
+PASS_CHUNK_POINTS = 1 << 20
+
+
+def chunk_slices(n: int, chunk_points: int = PASS_CHUNK_POINTS) -> list[slice]:
+    """Consecutive slices of at most *chunk_points* covering ``range(n)``.
+
+    >>> chunk_slices(5, 2)
+    [slice(0, 2, None), slice(2, 4, None), slice(4, 5, None)]
+    >>> chunk_slices(0)
+    []
+    """
+    return [slice(a, min(a + chunk_points, n)) for a in range(0, n, chunk_points)]
+
+
+def in_box(xy: np.ndarray, box) -> np.ndarray:
+    """Mask of the points ``(n, 2)`` inside ``(xmin, ymin, xmax, ymax)``, edges included.
+
+    >>> in_box(np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 1.0]]), (0.0, 0.0, 1.0, 2.0)).tolist()
+    [True, True, False]
+    """
+    xmin, ymin, xmax, ymax = box
+    x, y = xy[:, 0], xy[:, 1]
+    return (x >= xmin) & (y >= ymin) & (x <= xmax) & (y <= ymax)
 
 
 @dataclass
@@ -85,6 +113,17 @@ class PointTile:
         xy /= self.horizontal_unit_m
         xy += self.origin[:2]
         return xy
+
+    def box_indices(self, boxes, chunk_points: int = PASS_CHUNK_POINTS) -> list[np.ndarray]:
+        """Indices of the points inside each box (CRS units, edges included; the same
+        points as :func:`in_box` on :meth:`to_crs_xy`), converted a slice at a time."""
+        boxes = [tuple(float(v) for v in b) for b in boxes]
+        found: list[list[np.ndarray]] = [[] for _ in boxes]
+        for sl in chunk_slices(len(self), chunk_points):
+            xy = self.to_crs_xy(self.xyz_m[sl])
+            for k, box in enumerate(boxes):
+                found[k].append(np.flatnonzero(in_box(xy, box)) + sl.start)
+        return [np.concatenate(f) if f else np.zeros(0, np.int64) for f in found]
 
     def from_crs_coords(self, xyz: np.ndarray) -> np.ndarray:
         """CRS coordinates to local metres."""

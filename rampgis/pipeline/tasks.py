@@ -18,6 +18,7 @@ import numpy as np
 from rampgis.boxes import CROP_GROW_FRACTION, CROP_MIN_MARGIN_M, grow_box
 from rampgis.errors import InputDataError, RampgisError
 from rampgis.io.crs import crs_units
+from rampgis.io.tile import in_box
 from rampgis.pipeline.labels import (
     CLUSTER_CODES,
     CLUSTER_EPS_M,
@@ -179,10 +180,6 @@ def _box_inside(box: Sequence[float], bounds: Sequence[float]) -> bool:
             and box[2] <= bounds[2] and box[3] <= bounds[3])
 
 
-def _in_box(xy: np.ndarray, box: Sequence[float]) -> np.ndarray:
-    return (xy[:, 0] >= box[0]) & (xy[:, 1] >= box[1]) & (xy[:, 0] <= box[2]) & (xy[:, 1] <= box[3])
-
-
 def _concat(parts: list, like):
     from rampgis.io import PointTile
 
@@ -215,8 +212,8 @@ def mosaic_crops(tile, info: TileInfo, index: TileIndex, boxes: Sequence[Sequenc
         own = _read_boxes_at(info, boxes, None, options)
         like = own[0]
     else:
-        xy = tile.to_crs_xy(tile.xyz_m) if xy is None else xy
-        own = [tile.subset(_in_box(xy, box)) for box in boxes]
+        own = ([tile.subset(in_box(xy, box)) for box in boxes] if xy is not None
+               else [tile.subset(i) for i in tile.box_indices(boxes)])
         like = tile
     parts: list[list] = [[] for _ in boxes]
     reads: dict[str, list[int]] = {}
@@ -297,7 +294,7 @@ def _follow_across(tile, info, index, box, options, xy):
         cxy = crop.to_crs_xy(crop.xyz_m)
         ramp_of = cluster_ramp_points(crop.xyz_m[:, :2], crop.classification,
                                       eps_m=options.cluster_eps_m)
-        inside = _in_box(cxy, seed) & (ramp_of >= 0)
+        inside = in_box(cxy, seed) & (ramp_of >= 0)
         if not inside.any():
             return box
         k = int(np.bincount(ramp_of[inside]).argmax())
@@ -336,7 +333,7 @@ def _only_this_ramp(crop, box, options):
     if ramp_of.max(initial=-1) < 1:
         return crop
     cxy = crop.to_crs_xy(crop.xyz_m)
-    inside = _in_box(cxy, box) & (ramp_of >= 0)
+    inside = in_box(cxy, box) & (ramp_of >= 0)
     if not inside.any():
         return crop
     k = int(np.bincount(ramp_of[inside]).argmax())

@@ -249,3 +249,71 @@ def test_laz_backend_is_single_threaded_only_in_one_thread_processes(monkeypatch
     one = read_tile(tmp_path / "t.laz")
     monkeypatch.delenv("OMP_NUM_THREADS")
     assert np.array_equal(one.xyz_m, read_tile(tmp_path / "t.laz").xyz_m)
+
+
+@pytest.mark.parametrize("merge_gap", [0, 7, 50_000])
+def test_read_boxes_seeking_runs_of_a_layered_laz_equals_the_whole_pass(tmp_path, rng, monkeypatch,
+                                                                       merge_gap):
+    """A LAZ 1.4 file's boxes are found from its X, Y layer and read by seeking to the
+    runs that hold them: the same points, bits and order as reading every point, for
+    runs that cross chunk boundaries, boxes without points and points on box edges."""
+    import rampgis.io.las as las
+
+    n = 6000
+    # a scan in time order along x: a box's points lie in a few runs of the file
+    x = np.sort(rng.uniform(0, 60, n))
+    xyz = np.column_stack([x, rng.uniform(0, 10, n), rng.normal(0, 1, n)])
+    tile = PointTile(xyz_m=xyz, intensity=np.arange(n, dtype=np.uint16) + 1,
+                     classification=rng.integers(0, 20, n).astype(np.uint8),
+                     crs=parse_crs("EPSG:32610"), origin=np.array([500000.0, 4200000.0, 0.0]))
+    path = tmp_path / "scan.laz"
+    write_tile(tile, path)
+    o = tile.origin
+    boxes = [(o[0] + 10.0, o[1] + 2.0, o[0] + 14.0, o[1] + 8.0),
+             (o[0] + 40.0, o[1] - 5.0, o[0] + 52.5, o[1] + 20.0),
+             (o[0] + 100.0, o[1], o[0] + 110.0, o[1] + 5.0)]
+    monkeypatch.setattr(las, "RUN_MERGE_GAP_POINTS", merge_gap)
+    with laspy.open(path) as r:
+        runs = las._box_runs(path, r.header, np.asarray(boxes), 500)
+    assert runs is not None and runs == sorted(runs)
+    decoded = sum(b - a for a, b in runs)
+    if merge_gap < 100:  # a default gap bridges this small file in one run
+        assert decoded < n / 2 and len(runs) >= 2
+    else:
+        assert len(runs) == 1
+    seek = las.read_boxes(path, boxes, chunk_points=500, allow_empty=True)
+    monkeypatch.setattr(las, "_box_runs", lambda *a, **k: None)
+    whole = las.read_boxes(path, boxes, chunk_points=500, allow_empty=True)
+    assert [len(t) for t in seek] == [len(t) for t in whole]
+    assert len(seek[0]) > 0 and len(seek[1]) > 0 and len(seek[2]) == 0
+    for a, b in zip(seek, whole, strict=True):
+        assert np.array_equal(a.xyz_m, b.xyz_m)
+        assert np.array_equal(a.intensity, b.intensity)
+        assert np.array_equal(a.classification, b.classification)
+        assert np.array_equal(a.origin, b.origin)
+
+
+def test_read_boxes_with_no_point_in_any_box_gives_empty_tiles(tmp_path, rng):
+    from rampgis.io import read_boxes
+
+    t = _tile(rng, n=3000, crs="EPSG:32610", origin=(500000.0, 4200000.0, 0.0))
+    path = tmp_path / "t.laz"
+    write_tile(t, path)
+    far = [(0.0, 0.0, 1.0, 1.0), (10.0, 10.0, 20.0, 20.0)]
+    got = read_boxes(path, far, allow_empty=True)
+    assert [len(g) for g in got] == [0, 0]
+    assert got[0].intensity is not None and got[0].crs == t.crs
+    with pytest.raises(LasReadError, match="inside the requested bounds"):
+        read_boxes(path, far)
+
+
+def test_read_boxes_of_a_truncated_laz_names_the_file(rng, tmp_path):
+    from rampgis.io import read_boxes
+
+    t = _tile(rng, n=20000, crs="EPSG:32610", origin=(500000.0, 4200000.0, 0.0))
+    path = tmp_path / "cut.laz"
+    write_tile(t, path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(LasReadError, match="cut.laz"):
+        read_boxes(path, [(500001.0, 4200001.0, 500009.0, 4200007.0)], allow_empty=True)
