@@ -159,8 +159,10 @@ def intensity_scale(intensity, lo_pct: float = 1.0, hi_pct: float = 99.0) -> tup
     """
     if not 0.0 <= lo_pct < hi_pct <= 100.0:
         raise InputDataError(f"need 0 <= lo_pct < hi_pct <= 100, got {lo_pct}, {hi_pct}")
-    v = np.asarray(intensity, dtype=np.float64)
-    v = v[np.isfinite(v)]
+    v = np.asarray(intensity).ravel()
+    if v.dtype.kind != "u":  # unsigned integers (LAS intensity) hold no NaN: partitioned as
+        v = np.asarray(v, dtype=np.float64)  # they are, the same percentiles as floats
+        v = v[np.isfinite(v)]
     if v.size == 0:
         raise InputDataError("no intensity values to scale")
     lo, hi = (float(p) for p in np.percentile(v, [lo_pct, hi_pct]))
@@ -437,20 +439,30 @@ def render_tile(
     check_projected(grid.crs, tile.source)
     if ground is None:
         ground = GroundModel.from_points(tile.xyz_m, source=tile.source)
-    xy, h, inten = street_points(tile, ground)
-    if len(h) == 0:
+    # a slice at a time into the sums: never the street band of the whole tile at once
+    sums = BandSums.zeros(grid, intensity=tile.intensity is not None, height=True)
+    street_inten, n_street = [], 0
+    for sl in chunk_slices(len(tile)):
+        xy, h, ci = street_points(tile.subset(sl), ground)
+        n_street += len(h)
+        accumulate_into(sums, xy[:, 0], xy[:, 1], intensity=ci, height_m=h)
+        if ci is not None:
+            street_inten.append(ci)
+    if n_street == 0:
         raise InputDataError(
             f"{tile.source}: no street-level points (none within {STREET_BELOW_M} m below to "
             f"{STREET_ABOVE_M} m above the local ground); check the vertical unit of the CRS "
             "(pass --crs) or that the tile is a street scan"
         )
+    inten = (None if tile.intensity is None else street_inten[0] if len(street_inten) == 1
+             else np.concatenate(street_inten))
     if inten is not None and not inten.any():
         inten = None
+        sums = BandSums(grid, sums.count, None, sums.height_sum)
     if inten is None and "intensity" in bands:
         log.warning("%s: no intensity; the intensity band repeats the height band", tile.source)
     if inten is not None and intensity_range is None:
         intensity_range = intensity_scale(inten)
-    sums = accumulate_bands(grid, xy[:, 0], xy[:, 1], intensity=inten, height_m=h)
     return encode_bands(
         sums,
         intensity_range=intensity_range,

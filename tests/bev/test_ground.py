@@ -71,3 +71,21 @@ def test_bad_input_is_named():
         acc.update(np.array([[0.0, np.nan, 1.0]]))
     with pytest.raises(InputDataError, match="odd"):
         GroundAccumulator(window_cells=4)
+
+
+def test_sliced_passes_equal_whole_ones(rng, monkeypatch):
+    """from_points and height_above go a slice of points at a time: the same model and
+    the same heights as one update and one interpolation of every point."""
+    import rampgis.bev.ground as ground_mod
+    from rampgis.io.tile import chunk_slices
+
+    pts = _plane(rng, n=30000)
+    acc = GroundAccumulator()
+    acc.update(pts)
+    whole = acc.finish()
+    want = pts[:, 2] - whole.height_at(pts[:, 0], pts[:, 1])
+    monkeypatch.setattr(ground_mod, "chunk_slices", lambda n: chunk_slices(n, 4099))
+    sliced = GroundModel.from_points(pts)
+    np.testing.assert_array_equal(sliced.heights_m, whole.heights_m)
+    np.testing.assert_array_equal(sliced.height_above(pts), want)
+    assert sliced.height_above(pts[:0]).shape == (0,)

@@ -133,3 +133,45 @@ def test_real_crop_keeps_every_ramp_point(real_crop_copy):
     img = render_tile(tile, grid, ground=ground)
     assert img.meta["n_points"] == len(tile) and img.meta["intensity_source"] == "intensity"
     assert img.band("density").astype(bool).sum() > 0.3 * len(tile)
+
+
+def test_integer_intensity_scale_equals_the_float_percentiles(rng):
+    """Unsigned intensities are partitioned as integers: the same numbers as numpy's
+    percentiles of their float64 values (and of floats with NaNs dropped)."""
+    for _ in range(300):
+        n = int(rng.integers(1, 3000))
+        v = rng.integers(0, int(rng.choice([3, 256, 65536])), n).astype(
+            rng.choice([np.uint8, np.uint16]))
+        lo, hi = np.sort(rng.uniform(0, 100, 2))
+        if hi <= lo:
+            continue
+        want = tuple(float(p) for p in np.percentile(v.astype(np.float64), [lo, hi]))
+        want = want if want[1] > want[0] else (want[0], want[0] + 1.0)
+        assert intensity_scale(v, lo, hi) == want
+    f = np.array([np.nan, 3.0, 1.0, 2.0, np.inf])
+    assert intensity_scale(f, 0.0, 100.0) == (1.0, 3.0)
+
+
+def test_render_tile_in_slices_equals_one_accumulation(scene, monkeypatch):
+    """The tile is rendered a slice of points at a time: the same bands as one
+    accumulation of all its street points."""
+    import rampgis.io.tile as tile_mod
+
+    tile, _ = scene
+    xy = tile.to_crs_xy(tile.xyz_m)
+    grid = tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
+                     pixel_size_m=0.1, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+    ground = GroundModel.from_points(tile.xyz_m)
+    h = ground.height_above(tile.xyz_m)
+    keep = street_level_mask(h)
+    sums = accumulate_bands(grid, xy[keep, 0], xy[keep, 1], intensity=tile.intensity[keep],
+                            height_m=h[keep])
+    whole = encode_bands(sums, intensity_range=intensity_scale(tile.intensity[keep]),
+                         unit_m=tile.horizontal_unit_m)
+    import rampgis.bev.render as render_mod
+
+    monkeypatch.setattr(render_mod, "chunk_slices",
+                        lambda n, k=max(1, len(tile) // 7): tile_mod.chunk_slices(n, k))
+    sliced = render_tile(tile, grid, ground=ground)
+    np.testing.assert_array_equal(sliced.bands, whole.bands)
+    assert sliced.meta["n_points"] == int(keep.sum())
