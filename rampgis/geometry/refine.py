@@ -255,12 +255,15 @@ def isolation_filter(
             continue
         x = _canonical_frame(xyz[idx])
         forest = IsolationForest(
-            n_estimators=params.iforest_trees,
-            contamination=params.iforest_contamination,
+            n_estimators=params.iforest_trees, contamination="auto",
             random_state=params.random_state,
-        )
-        bad = forest.fit_predict(x) == -1
-        out[idx[bad]] = -1
+        ).fit(x)
+        # the outliers of IsolationForest(contamination=c).fit_predict: the same trees
+        # (the seed alone draws them), its offset the c-th percentile of the same scores,
+        # which fit_predict computes twice (in fit for the offset, again in predict)
+        score = forest.score_samples(x)
+        offset = np.percentile(score, 100.0 * params.iforest_contamination)
+        out[idx[(score - offset) < 0]] = -1
     return out
 
 

@@ -21,8 +21,8 @@ from rampgis.errors import InputDataError, OutputError
 from rampgis.pipeline.tasks import RunOptions, failed_result, process_tile
 from rampgis.pipeline.tiles import TileIndex, build_tile_index, discover_tiles
 
-__all__ = ["RunSummary", "assess", "run_meta", "iter_pool", "iter_dask", "worker_threads",
-           "thread_env", "THREAD_ENV_VARS"]
+__all__ = ["RunSummary", "assess", "run_meta", "start_pool", "iter_pool", "iter_dask",
+           "worker_threads", "thread_env", "THREAD_ENV_VARS"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -222,18 +222,36 @@ def thread_env(threads: int):
                 os.environ[k] = v
 
 
-def iter_pool(paths: Sequence[str], index: TileIndex, options: RunOptions,
-              workers: int) -> Iterator:
-    """TileResults as they finish, from a local process pool of *workers* processes.
-
-    Each worker gets ``cpu_count // workers`` BLAS / OpenMP / torch threads
+def start_pool(workers: int, options: RunOptions | None = None):
+    """A local process pool of *workers* processes (``spawn``: no inherited threads or
+    torch state), each with ``cpu_count // workers`` BLAS / OpenMP / torch threads
     (:func:`worker_threads`; variables the user set are kept).
+
+    With *options* every worker is started now and loads its modules and models
+    (:func:`~rampgis.pipeline.tasks.warm_worker`) while this process goes on (about
+    3 s of imports a worker that would otherwise come after this process's own).
     """
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import ProcessPoolExecutor
 
-    ctx = mp.get_context("spawn")  # workers start clean: no inherited threads or torch state
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    if options is not None:
+        from rampgis.pipeline.tasks import warm_worker
+
+        with thread_env(worker_threads(workers)):
+            for _ in range(workers):  # a worker is spawned for each task submitted
+                pool.submit(warm_worker, options)
+    return pool
+
+
+def iter_pool(paths: Sequence[str], index: TileIndex, options: RunOptions,
+              workers: int, pool=None) -> Iterator:
+    """TileResults as they finish, from a local process pool of *workers* processes
+    (:func:`start_pool`; or *pool*, already started by it). The pool is shut down at
+    the end."""
+    from concurrent.futures import as_completed
+
+    pool = start_pool(workers) if pool is None else pool
     ok = False
     try:
         with thread_env(worker_threads(workers)):
@@ -359,8 +377,6 @@ def assess(
         Bad input (no tiles, no CRS anywhere, an unwritable output, bad rules or
         weights); a bad *tile* is not raised but reported as a failed tile.
     """
-    from rampgis.gis.write import InventoryWriter
-
     t0 = time.perf_counter()
     output = Path(output)
     if workers is not None and workers < 1:
@@ -378,6 +394,26 @@ def assess(
     _check_output(output)
     index = build_tile_index(paths, crs=crs)
     meta = run_meta(options, output)
+    n_workers = min(workers or os.cpu_count() or 1, sum(t.ok for t in index.tiles))
+    pool = None
+    if scheduler is None and n_workers > 1 and (overwrite or not output.exists()):
+        # a fresh run: the workers start now, their imports beside the writer's
+        pool = start_pool(n_workers, options)
+    try:
+        return _assess(index, output, options, meta, overwrite=overwrite, progress=progress,
+                       on_result=on_result, scheduler=scheduler, workers=workers,
+                       pool=(n_workers, pool), t0=t0)
+    finally:
+        if pool is not None:  # (iter_pool has shut it down unless the run stopped early)
+            pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _assess(index: TileIndex, output: Path, options: RunOptions, meta: dict, *,
+            overwrite: bool, progress: bool, on_result, scheduler, workers: int | None,
+            pool: tuple, t0: float) -> RunSummary:
+    """:func:`assess` once the inputs are indexed: open the output, run, write."""
+    from rampgis.gis.write import InventoryWriter
+
     summary = RunSummary(output=output, n_tiles=len(index))
     with InventoryWriter(output, crs=index.crs, run_meta=meta, overwrite=overwrite) as writer:
         finished = {} if overwrite else dict(writer.finished_sources())
@@ -392,7 +428,9 @@ def assess(
             log.info("%s: resuming, %d of %d tile(s) already done", output,
                      len(summary.skipped), len(index))
         bad = [t for t in todo if not t.ok]
-        good = [t.path for t in todo if t.ok]
+        # the largest tiles first, so that the last ones to finish are small and no
+        # worker waits long on another at the end (longest processing time first)
+        good = [t.path for t in sorted(todo, key=lambda t: -t.n_points) if t.ok]
         bar = _progress(len(todo), sum(t.n_points for t in todo), progress)
         try:
             def results():
@@ -403,8 +441,12 @@ def assess(
                 if scheduler is not None:
                     yield from iter_dask(good, index, options, scheduler)
                 else:
-                    n = min(workers or os.cpu_count() or 1, len(good))
-                    yield from iter_pool(good, index, options, n)
+                    n_started, started = pool
+                    if started is not None:
+                        yield from iter_pool(good, index, options, n_started, pool=started)
+                    else:
+                        n = min(workers or os.cpu_count() or 1, len(good))
+                        yield from iter_pool(good, index, options, n)
 
             for result in results():
                 writer.write_tile(result)

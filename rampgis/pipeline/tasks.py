@@ -34,6 +34,7 @@ __all__ = [
     "ramp_id_at",
     "geohash",
     "mosaic_crops",
+    "warm_worker",
     "clear_cache",
 ]
 
@@ -131,6 +132,28 @@ def _segmenter(options: RunOptions):
     from rampgis.segment.infer import load_segmenter
 
     return _cached("segmenter", options.weights_segmenter, load_segmenter)
+
+
+def warm_worker(options: RunOptions) -> float:
+    """Import and load in this process what :func:`process_tile` needs (modules, rule
+    set, models), so that a pool worker started early is ready when its first tile
+    comes. Returns the seconds it took; a failure is left to the tile tasks to report.
+    """
+    t0 = time.perf_counter()
+    try:
+        import rampgis.io  # noqa: F401
+        import rampgis.measure.process  # noqa: F401
+        import rampgis.ramp  # noqa: F401
+
+        _rules(options)
+        if not options.labels_from_classification:
+            import rampgis.segment.infer  # noqa: F401
+
+            _detector(options)
+            _segmenter(options)
+    except Exception as exc:  # the first tile meets the same error and reports it
+        log.debug("worker warm-up failed: %s", exc)
+    return time.perf_counter() - t0
 
 
 # ----------------------------------------------------------------------------- ids

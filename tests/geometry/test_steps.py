@@ -82,6 +82,31 @@ def test_isolation_filter_unassigns_far_points(rng):
     assert (out == -1).sum() == int(np.ceil(0.01 * len(x)))
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_isolation_filter_is_sklearns_fit_predict(seed):
+    """Scored once, the outliers are those of IsolationForest(contamination=c).fit_predict
+    (which scores the points twice) in each component's principal frame."""
+    from sklearn.ensemble import IsolationForest
+
+    from rampgis.geometry.refine import _canonical_frame
+
+    rng = np.random.default_rng(seed)
+    n = 1500
+    xyz = rng.normal(size=(n, 3)) * [3.0, 2.0, 0.05]
+    comp = rng.integers(-1, 3, n)
+    params = GeometryParams(random_state=seed + 7, iforest_contamination=0.03)
+    got = isolation_filter(xyz, comp, params)
+    want = comp.copy()
+    for k in (0, 1, 2):
+        idx = np.flatnonzero(comp == k)
+        forest = IsolationForest(n_estimators=params.iforest_trees,
+                                 contamination=params.iforest_contamination,
+                                 random_state=params.random_state)
+        want[idx[forest.fit_predict(_canonical_frame(xyz[idx])) == -1]] = -1
+    assert np.array_equal(got, want)
+    assert 0.02 * n < (got == -1).sum() - (comp == -1).sum() < 0.04 * n
+
+
 def test_component_index_joins_warning_surface():
     assert component_index(np.array([121, 120, 123, 122, 125, 0])).tolist() == [0, 0, 2, 1, -1, -1]
 
