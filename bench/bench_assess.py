@@ -11,9 +11,11 @@ in one run), and the ramps are matched to ``truth.gpkg`` by location
 Printed:
 
 * accuracy per worker count: ramp recall, extra detections, status equal to the truth's
-  among QC-passed matched ramps (a found ``review`` never counts as equal), ramps called
-  compliant whose truth is not, slope MAE (A, B, D-J, percent) and width MAE (C, K,
-  inches) over matched measured ramps;
+  among QC-passed matched ramps (a found ``review`` never counts as equal), the same
+  among those whose truth is decided (not ``review``: clear of every limit's margin, so
+  a strictly equal status is possible), ramps called compliant whose truth is not,
+  slope MAE (A, B, D-J, percent) and width MAE (C, K, inches) over matched measured
+  ramps;
 * speed per worker count: points, wall seconds (sum of the scenes' ``elapsed_s``),
   points/s and its ratio to the first worker count; peak resident memory of the largest
   worker process and of the writer process;
@@ -115,7 +117,8 @@ def _accuracy(runs: list[dict]) -> dict:
 
     slope_f, width_f = _fields(SLOPE_LETTERS), _fields(WIDTH_LETTERS)
     acc = {"truth": 0, "found": 0, "extra": 0, "qc_pass": 0, "equal": 0, "same": 0, "review": 0,
-           "danger": 0, "violating": 0, "measured": 0, "no_outline": 0}
+           "danger": 0, "violating": 0, "measured": 0, "no_outline": 0, "decided": 0,
+           "decided_equal": 0}
     slope_err: list[float] = []
     width_err: list[float] = []
     for run in runs:
@@ -141,6 +144,9 @@ def _accuracy(runs: list[dict]) -> dict:
                 acc["review"] += status == "review"
                 acc["equal"] += status != "review" and status == tstatus
                 acc["same"] += status == tstatus
+                # a truth clear of every limit's margin can be found strictly equal
+                acc["decided"] += tstatus != "review"
+                acc["decided_equal"] += tstatus != "review" and status == tstatus
             if status not in MEASURED:
                 continue
             acc["measured"] += 1
@@ -210,7 +216,7 @@ def main() -> None:
     print("accuracy against truth (matched by location)")
     print(f"{'workers':>7} {'recall':>12} {'extra':>5} {'QC pass':>7} {'status =':>10} "
           f"{'review':>6} {'same incl. review':>17} {'compl. but not':>14} "
-          f"{'of them violating':>17} "
+          f"{'of them violating':>17} {'truth decided':>13} "
           f"{'slope MAE %':>14} {'width MAE in':>15}")
     for r in results:
         a = r["acc"]
@@ -218,7 +224,7 @@ def main() -> None:
         print(f"{r['workers']:>7} {a['found']:>3}/{a['truth']:<3} {recall:.2f} "
               f"{a['extra']:>5} {a['qc_pass']:>7} {a['equal']:>4}/{a['qc_pass']:<3}  "
               f"{a['review']:>6} {a['same']:>9}/{a['qc_pass']:<7} {a['danger']:>14} "
-              f"{a['violating']:>17} "
+              f"{a['violating']:>17} {a['decided_equal']:>6}/{a['decided']:<6} "
               f"{a['slope_mae']:>7.2f} (n={a['n_slope']:<3}) "
               f"{a['width_mae']:>7.2f} (n={a['n_width']:<3})")
     for r in results:
@@ -230,8 +236,10 @@ def main() -> None:
     print("  compl. but not: called compliant, truth review or non_compliant; of them "
           "violating: the truth beyond a limit by any amount")
     print("  status =: QC-passed matched ramps whose status equals the truth's (found review "
-          "never counts);\n  review: of those, found review; MAE over matched measured ramps, "
-          "every sub-measurement both sides hold")
+          "never counts);\n  review: of those, found review; truth decided: of the QC-passed "
+          "matched ramps whose truth is not review\n  (clear of every limit's margin), those "
+          "found with the truth's status; MAE over matched measured ramps,\n  every "
+          "sub-measurement both sides hold")
 
     print("\nspeed")
     print(f"{'workers':>7} {'points':>11} {'wall s':>8} {'points/s':>10} {'ratio':>6} "

@@ -436,6 +436,12 @@ def _box_runs(source: PathOrFile, header, boxes: np.ndarray, chunk_points: int):
     starts, stops = [], []
     first = 0
     with _open(source, decompression_selection=selection) as reader:
+        try:  # seeking needs the chunk table; without one, read the file through
+            reader.seek(min(1, max(header.point_count - 1, 0)))
+            reader.seek(0)
+        except _READ_ERRORS as exc:
+            log.debug("%s: not seekable (%s); read through", _name(source), exc)
+            return None
         for chunk in reader.chunk_iterator(chunk_points):
             idx = np.flatnonzero(_raw_box_mask(chunk, boxes))
             if len(idx):

@@ -317,3 +317,23 @@ def test_read_boxes_of_a_truncated_laz_names_the_file(rng, tmp_path):
     path.write_bytes(data[: len(data) * 2 // 3])
     with pytest.raises(LasReadError, match="cut.laz"):
         read_boxes(path, [(500001.0, 4200001.0, 500009.0, 4200007.0)], allow_empty=True)
+
+
+def test_read_boxes_of_a_laz_that_cannot_seek_reads_it_through(tmp_path, rng, monkeypatch):
+    """A LAZ whose chunks cannot be sought (no usable chunk table) is read in one pass."""
+    import rampgis.io.las as las
+
+    t = _tile(rng, n=4000, crs="EPSG:32610", origin=(500000.0, 4200000.0, 0.0))
+    path = tmp_path / "t.laz"
+    write_tile(t, path)
+    box = [(500001.0, 4200001.0, 500006.0, 4200005.0)]
+    want = las.read_boxes(path, box)[0]
+
+    def no_seek(self, pos, whence=0):
+        raise laspy.errors.LaspyException("no chunk table")
+
+    monkeypatch.setattr(laspy.LasReader, "seek", no_seek)
+    with laspy.open(path) as r:
+        assert las._box_runs(path, r.header, np.asarray(box), 1000) is None
+    got = las.read_boxes(path, box)[0]
+    assert np.array_equal(got.xyz_m, want.xyz_m) and len(got) > 0
