@@ -60,13 +60,25 @@ from rampgis.io.las import (
     _open,
 )
 
-__all__ = ["NON_GROUND_CLASSES", "LatticeRender", "render_lattice"]
+__all__ = ["NON_GROUND_CLASSES", "LatticeRender", "only_non_ground", "render_lattice"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
 
 #: ASPRS classes that are never street level: vegetation (3-5), building (6), noise (7, 18).
 NON_GROUND_CLASSES: frozenset[int] = frozenset({3, 4, 5, 6, 7, 18})
+
+
+def only_non_ground(classification: np.ndarray) -> bool:
+    """Whether every point is of a class in :data:`NON_GROUND_CLASSES` (vegetation,
+    building, noise): nothing on the street to detect. ``False`` for no points.
+
+    >>> only_non_ground(np.array([5, 6, 5], np.uint8)), only_non_ground(np.array([2, 5]))
+    (True, False)
+    """
+    present = np.flatnonzero(np.bincount(np.asarray(classification), minlength=1)).tolist()
+    return bool(present) and NON_GROUND_CLASSES.issuperset(present)
+
 
 #: Points decoded per read: the record buffer (~15 MB) stays under glibc's mmap threshold,
 #: so it is reused instead of page-faulted in afresh for every chunk.
@@ -290,7 +302,7 @@ def render_lattice(
     )
     meta = {"ground_cell_m": float(ground_cell_m), "n_patches": len(layout)}
     out = LatticeRender(layout, None, None, False, n, name, pts.crs, meta=meta, timings=timings)
-    if NON_GROUND_CLASSES.issuperset(np.flatnonzero(np.bincount(pts.classification)).tolist()):
+    if only_non_ground(pts.classification):
         out.reason = "only vegetation, building or noise points (no ground-like class)"
         return out
 

@@ -27,7 +27,7 @@ from torch.nn import functional as F
 from rampgis.bev.bins import column_bounds
 from rampgis.bev.grid import RasterGrid
 from rampgis.bev.ground import GroundModel
-from rampgis.bev.onepass import NON_GROUND_CLASSES, render_lattice
+from rampgis.bev.onepass import only_non_ground, render_lattice
 from rampgis.bev.patches import OVERLAP_M, PATCH_SIZE_M, iter_patches, patch_layout
 from rampgis.bev.render import BevImage, render_tile
 from rampgis.boxes import CROP_GROW_FRACTION, CROP_MIN_MARGIN_M, grow_box
@@ -211,13 +211,8 @@ class Detector:
         return {k: np.concatenate(v) if v else np.zeros((0,)) for k, v in outs.items()}
 
 
-def _only_non_ground(classification: np.ndarray) -> bool:
-    present = np.flatnonzero(np.bincount(classification, minlength=1)).tolist()
-    return bool(present) and NON_GROUND_CLASSES.issuperset(present)
-
-
 def _patches_of_tile(tile: PointTile, det: Detector, overlap_m: float) -> list[BevImage]:
-    if len(tile) and _only_non_ground(tile.classification):
+    if len(tile) and only_non_ground(tile.classification):
         log.warning("%s: only vegetation, building or noise points; nothing to detect",
                     tile.source)
         return []
