@@ -45,6 +45,9 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "rules": ("rampgis/rules/__init__.py", ["tests/rules/test_rules.py",
                                            "tests/rules/test_standard_errors.py"]),
     "units": ("rampgis/units.py", ["tests/test_units.py"]),
+    "ground": ("rampgis/bev/ground.py", ["tests/bev/test_ground.py",
+                                        "tests/bev/test_ground_minima.py",
+                                        "tests/bev/test_ground_exact.py"]),
 }
 
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
