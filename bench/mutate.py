@@ -48,6 +48,8 @@ MODULES: dict[str, tuple[str, list[str]]] = {
     "ground": ("rampgis/bev/ground.py", ["tests/bev/test_ground.py",
                                         "tests/bev/test_ground_minima.py",
                                         "tests/bev/test_ground_exact.py"]),
+    "render": ("rampgis/bev/render.py", ["tests/bev/test_render.py",
+                                        "tests/bev/test_render_exact.py"]),
 }
 
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
@@ -99,6 +101,11 @@ def _configure(dest: Path, source: str, selection: list[str]) -> None:
         f'only_mutate = ["{source}"]\n'
         f"pytest_add_cli_args_test_selection = {json.dumps(selection)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]\n'
+        # CPU-time limit (estimate + constant) * 15 * 2: a test's share of a module-scoped
+        # fixture is booked on whichever test ran first, so a mutant running other tests
+        # could pass the estimate and be counted a timeout ("killed") without failing;
+        # 5 s of slack keeps equivalent mutants survivors and still stops endless loops
+        "timeout_constant = 5.0\n"
     )
     with open(dest / "pyproject.toml", "a") as fh:
         fh.write(config)

@@ -333,7 +333,7 @@ def street_points(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Street-level points of *tile*: CRS ``xy (k, 2)``, height above ground (m), intensity.
 
-    Intensity is ``None`` when the tile has none or it is all zero.
+    Intensity is ``None`` when the tile has none.
 
     Raises
     ------
