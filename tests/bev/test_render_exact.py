@@ -51,6 +51,13 @@ def _sums(count, *, intensity=None, height=None, size=1.0) -> BandSums:
     return BandSums(g, count, total(intensity), total(height))
 
 
+def _tile_grid(tile, pixel_size_m: float = 0.1) -> RasterGrid:
+    """A grid over the tile's extent with pixels of *pixel_size_m* metres."""
+    xy = tile.to_crs_xy(tile.xyz_m)
+    return tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
+                     pixel_size_m=pixel_size_m, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+
+
 @pytest.mark.parametrize("saturation", [16.0, 10.5])
 def test_density_table(saturation):
     counts = np.array([0, 1, 2, 3, 7, 10, 11, 16, 40])
@@ -193,9 +200,7 @@ def test_street_points_band_edges_and_empty(scene):
 def test_sliced_street_points_and_render_equal_whole(scene, monkeypatch, n_slices):
     tile, _ = scene
     ground = GroundModel.from_points(tile.xyz_m)
-    xy = tile.to_crs_xy(tile.xyz_m)
-    grid = tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
-                     pixel_size_m=0.1, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+    grid = _tile_grid(tile)
     whole_pts = street_points(tile, ground)
     whole = render_tile(tile, grid, ground=ground)
     k = -(-len(tile) // n_slices)
@@ -211,9 +216,7 @@ def test_sliced_street_points_and_render_equal_whole(scene, monkeypatch, n_slice
 def test_a_tile_whose_last_slice_is_off_the_street_still_renders(scene, monkeypatch):
     tile, n_street = scene
     ground = GroundModel.from_points(tile.xyz_m)
-    xy = tile.to_crs_xy(tile.xyz_m)
-    grid = tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
-                     pixel_size_m=0.1, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+    grid = _tile_grid(tile)
     # the scene's car and tree points come last: one slice holds only them
     monkeypatch.setattr(render_mod, "chunk_slices",
                         lambda n: [slice(0, n_street), slice(n_street, n)])
@@ -224,9 +227,7 @@ def test_a_tile_whose_last_slice_is_off_the_street_still_renders(scene, monkeypa
 def test_render_tile_without_or_with_zero_intensity_uses_heights(scene, caplog):
     tile, _ = scene
     ground = GroundModel.from_points(tile.xyz_m)
-    xy = tile.to_crs_xy(tile.xyz_m)
-    grid = tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
-                     pixel_size_m=0.1, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+    grid = _tile_grid(tile)
     ref = render_tile(tile, grid, ground=ground)
     for name, inten in (("none", None), ("zero", np.zeros(len(tile), np.uint16))):
         t = tile.subset(np.arange(len(tile)))
@@ -249,9 +250,7 @@ def test_render_tile_without_or_with_zero_intensity_uses_heights(scene, caplog):
 
 def test_render_tile_passes_its_options_and_names_its_tile(scene):
     tile, _ = scene
-    xy = tile.to_crs_xy(tile.xyz_m)
-    grid = tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
-                     pixel_size_m=0.1, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+    grid = _tile_grid(tile)
     img = render_tile(tile, grid, bands=("density", "height"), density_saturation=3,
                       meta={"patch": 2}, intensity_range=(0.0, 1.0))
     assert img.band_names == ("density", "height") and img.source == tile.source
@@ -325,9 +324,7 @@ def test_a_tile_in_feet_states_its_pixels_in_metres(scene_laz):
 
     tile = read_tile(scene_laz)
     assert tile.horizontal_unit_m != 1.0
-    xy = tile.to_crs_xy(tile.xyz_m)
-    grid = tile_grid((xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()),
-                     pixel_size_m=0.1, unit_m=tile.horizontal_unit_m, crs=tile.crs)
+    grid = _tile_grid(tile)
     img = render_tile(tile, grid)
     assert img.meta["pixel_size_m"] == pytest.approx(0.1)
     assert grid.pixel_size == pytest.approx(0.1 / tile.horizontal_unit_m)
