@@ -422,7 +422,8 @@ RUN_MERGE_GAP_POINTS = 50_000
 def _box_runs(source: PathOrFile, header, boxes: np.ndarray, chunk_points: int):
     """Runs ``[(start, stop), ...]`` of point indices holding every point of a LAZ file
     inside some box, found by decoding only the X, Y layer; ``None`` where that does
-    not pay (not a path, not compressed, or a point format 0-5 whose LAZ has no layers).
+    not pay or cannot be done (not a path, not compressed, a point format 0-5 whose LAZ
+    has no layers, no points, or no chunk table to seek with).
 
     LAZ 1.4 (point formats 6-10) compresses each attribute in its own layer, so the
     coordinates alone decode in about half the time of the whole point (0.9 s against
@@ -430,16 +431,16 @@ def _box_runs(source: PathOrFile, header, boxes: np.ndarray, chunk_points: int):
     seeking to each run. A crop near a neighbour tile's edge costs about half a read.
     """
     if not isinstance(source, (str, os.PathLike)) or not header.are_points_compressed \
-            or header.point_format.id < 6:
+            or header.point_format.id < 6 or header.point_count == 0:
         return None
     selection = laspy.DecompressionSelection.xy_returns_channel()
     starts, stops = [], []
     first = 0
     with _open(source, decompression_selection=selection) as reader:
         try:  # seeking needs the chunk table; without one, read the file through
-            reader.seek(min(1, max(header.point_count - 1, 0)))
+            reader.seek(min(1, header.point_count - 1))
             reader.seek(0)
-        except _READ_ERRORS as exc:
+        except (*_READ_ERRORS, IndexError) as exc:
             log.debug("%s: not seekable (%s); read through", _name(source), exc)
             return None
         for chunk in reader.chunk_iterator(chunk_points):

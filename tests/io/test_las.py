@@ -136,13 +136,19 @@ def test_absurd_units(rng, tmp_path):
         read_tile(p)
 
 
-def test_zero_points_file(tmp_path):
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_zero_points_file(tmp_path, suffix):
+    from rampgis.io import read_boxes
+
     h = laspy.LasHeader(point_format=6, version="1.4")
     h.add_crs(pyproj.CRS("EPSG:2226"))
-    p = tmp_path / "zero.las"
+    p = tmp_path / f"zero{suffix}"
     laspy.LasData(h).write(str(p))
     with pytest.raises(LasReadError, match="no points"):
         read_tile(p)
+    for allow_empty in (False, True):
+        with pytest.raises(LasReadError, match=f"zero{suffix}: no points"):
+            read_boxes(p, [(0.0, 0.0, 1.0, 1.0)], allow_empty=allow_empty)
 
 
 def test_no_intensity_becomes_none(rng, tmp_path):
