@@ -64,6 +64,8 @@ class ModuleResult:
     survived: list[str] = field(default_factory=list)
     other: dict[str, int] = field(default_factory=dict)
     stale_excuses: list[str] = field(default_factory=list)
+    #: mutants stopped by mutmut's CPU limit (counted killed: an endless loop is a kill)
+    timeouts: list[str] = field(default_factory=list)
     elapsed_s: float = 0.0
 
     @property
@@ -152,8 +154,15 @@ def run_module(key: str, *, max_children: int, workdir: Path | None, diffs: bool
         result.total += 1
         function = name.partition("__mutmut_")[0].rpartition(".")[2]
         excuse = excuses.get(name)
-        if status in KILLED:
+        if status == "timeout" and excuse \
+                and excuse.get("function_hash") == hashes.get(function):
+            # an equivalent mutant that ran out of CPU time did not fail a test
+            result.excused.append(name)
+            result.timeouts.append(name)
+        elif status in KILLED:
             result.killed += 1
+            if status == "timeout":
+                result.timeouts.append(name)
             if excuse:
                 result.stale_excuses.append(f"{name} (now killed)")
         elif status == "survived" and excuse:
@@ -218,6 +227,9 @@ def main(argv: list[str] | None = None) -> int:
                 print("    " + shown[name].replace("\n", "\n    "))
         for stale in res.stale_excuses:
             print(f"  stale excuse {stale}")
+        if res.timeouts:
+            print(f"  stopped by the CPU limit: {len(res.timeouts)} "
+                  f"({sum(n in res.excused for n in res.timeouts)} of them excused)")
         for status, n in res.other.items():
             print(f"  {status}: {n}")
     print("\n| module | mutants | killed | excused | survived | kill rate | time |")
