@@ -138,7 +138,7 @@ def edge_line(
         at 1 500 pts/m2); the two biases cancel.
     min_other : int
         Fewest such points per strip (default :data:`MIN_STRIP_POINTS`;
-        :data:`MIN_SIDE_OTHER_POINTS` for the side edges).
+        :data:`MIN_SIDE_OTHER_POINTS` for the side and top edges).
 
     Returns
     -------
