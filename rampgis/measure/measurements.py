@@ -187,6 +187,7 @@ def measure_ramp(
                     edge_turn_se=turn_se)
     measure_dws(index.xyz, frame, params, out, lab)
     _direction_se(out, turn_se, params)
+    out.number_from_right()
     unexplained = [k for k in out.unmeasured() if k not in out.notes]
     if unexplained:  # every module gives a reason; this guards the invariant
         out.missing(unexplained, "not measured")

@@ -25,7 +25,8 @@ from rampgis.measure.lines import (
 from rampgis.measure.params import MeasureParams
 from rampgis.units import m_to_inches, slope_to_pct
 
-__all__ = ["SLOPE_FEATURES", "LENGTH_FEATURES", "Measurements", "unit_of", "length_se_m"]
+__all__ = ["SLOPE_FEATURES", "LENGTH_FEATURES", "ACROSS_FEATURES", "Measurements",
+           "from_right", "unit_of", "length_se_m"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -33,6 +34,28 @@ log.addHandler(logging.NullHandler())
 #: Feature letters measured as slopes (percent) and as lengths (inches).
 SLOPE_FEATURES: tuple[str, ...] = tuple("ABDEFGHIJ")
 LENGTH_FEATURES: tuple[str, ...] = tuple("CKLMN")
+
+#: Features measured on lines across the curb at positions along it (A, G, H, J, L at
+#: 1/10, 5/10, 9/10 of the width, N at 1/3, 2/3 of the warning surface's width). The
+#: form numbers them from the right flare's side (P3 / P2) to the left, as seen from the
+#: street: the inspector of the field sheet's dev ramps wrote A1, G1, H1, J1 and L1 on
+#: the right-flare side of each ramp (on one of the four, r7, he also named the flares
+#: the other way round). The lines along the curb (B, C, F, I, K, M) are numbered from
+#: the curb up.
+ACROSS_FEATURES: tuple[str, ...] = tuple("AGHJLN")
+
+
+def from_right(name: str, count: int) -> str:
+    """The form's name of line *name* counted left to right among *count* lines.
+
+    >>> from_right("A1", 3), from_right("A2", 3), from_right("N2", 2)
+    ('A3', 'A2', 'N1')
+    """
+    return f"{name[0]}{count + 1 - int(name[1:])}"
+
+
+def _is_sub(key: str) -> bool:
+    return len(key) >= 2 and key[0].isalpha() and key[1:].isdigit()
 
 
 def unit_of(name: str) -> str:
@@ -127,6 +150,21 @@ class Measurements:
     def empty(cls, names) -> Measurements:
         """Measurements with every name present and ``None``."""
         return cls(values={n: None for n in names}, standard_errors={n: None for n in names})
+
+    def number_from_right(self) -> None:
+        """Rename the lines of :data:`ACROSS_FEATURES`, measured with positions counted
+        from the left (P4 / P1), to the form's numbering from the right (in place)."""
+        counts: dict[str, int] = {}
+        for key in self.values:
+            if _is_sub(key) and key[0] in ACROSS_FEATURES:
+                counts[key[0]] = max(counts.get(key[0], 0), int(key[1:]))
+        for attr in ("values", "lines", "n_points", "notes", "lower_bounds",
+                     "standard_errors"):
+            d = getattr(self, attr)
+            renamed = {(from_right(k, counts[k[0]]) if _is_sub(k) and k[0] in counts else k): v
+                       for k, v in d.items()}
+            d.clear()
+            d.update(renamed)
 
     def missing(self, names, reason: str) -> None:
         """Mark *names* not measurable for *reason* (keeps values already measured)."""

@@ -4,8 +4,10 @@
 surfaces of :class:`~rampgis.synth.ramp_model.RampModel` - never on sampled points:
 
 * corners P1 ... P6 from the design; outline P5-P4-P3-P6-P2-P1;
-* A1-A3: running slope along v on the center ramp at 1/10, 5/10, 9/10 of its width,
-  from the bottom edge to the top edge; B1-B3: cross slope along u at 1/10, 5/10,
+* A1-A3: running slope along v on the center ramp at 1/10, 5/10, 9/10 of its width
+  counted from the right (P3) side (lines across the curb are numbered from the right,
+  :data:`rampgis.measure.result.ACROSS_FEATURES`), from the bottom edge to the top
+  edge; B1-B3: cross slope along u at 1/10, 5/10,
   9/10 of its length; C1-C3: width along the B lines;
 * D1 / E1: flare slope along the curb line P4 -> P5 / P3 -> P6;
 * F1-F2: gutter slope parallel to the curb, across the ramp width, at 1/3 and 2/3 of
@@ -147,7 +149,7 @@ def ramp_truth(design: RampDesign, rules: RuleSet | str = "caltrans") -> RampTru
         lines[name] = _seg_ends(m, region, a, b)
 
     for k, f in enumerate(_FRACS3, start=1):
-        s_k = -hw + f * w
+        s_k = hw - f * w
         slope(f"A{k}", Region.CENTER, (s_k, 0.0), (s_k, lr))
         slope(f"B{k}", Region.CENTER, (-hw, f * lr), (hw, f * lr))
         length(f"C{k}", Region.CENTER, (-hw, f * lr), (hw, f * lr), w)
@@ -156,20 +158,20 @@ def ramp_truth(design: RampDesign, rules: RuleSet | str = "caltrans") -> RampTru
     for k, f in enumerate(_FRACS2, start=1):
         slope(f"F{k}", Region.GUTTER_FRONT, (-hw, -f * g), (hw, -f * g))
     for k, f in enumerate(_FRACS3, start=1):
-        s_k = -hw + f * w
+        s_k = hw - f * w
         slope(f"G{k}", Region.GUTTER_FRONT, (s_k, 0.0), (s_k, -g))
         slope(f"H{k}", Region.ROAD, (s_k, -g), (s_k, -g - ROAD_LINE_M))
     land_w = min(w, d.landing_width_m)
     for k, f in enumerate(_FRACS3, start=1):
         t_k = lr + f * ld
         slope(f"I{k}", Region.LANDING, (-land_w / 2, t_k), (land_w / 2, t_k))
-        s_k = -hw + f * w
+        s_k = hw - f * w
         slope(f"J{k}", Region.LANDING, (s_k, lr), (s_k, lr + ld))
     for k, f in enumerate(_FRACS3, start=1):
         t_k = lr + f * ld
         length(f"K{k}", Region.LANDING, (-land_w / 2, t_k), (land_w / 2, t_k), land_w)
     for k, f in enumerate(_FRACS3, start=1):
-        s_k = -hw + f * w
+        s_k = hw - f * w
         length(f"L{k}", Region.LANDING, (s_k, lr), (s_k, lr + ld), ld)
     for k in (1, 2):
         vals[f"M{k}"] = None
@@ -178,7 +180,7 @@ def ramp_truth(design: RampDesign, rules: RuleSet | str = "caltrans") -> RampTru
         dw, dd = d.dws_width_m, min(d.dws_depth_m, lr)
         for k, f in enumerate(_FRACS2, start=1):
             length(f"M{k}", Region.DWS, (-dw / 2, f * dd), (dw / 2, f * dd), dw)
-            s_k = -dw / 2 + f * dw
+            s_k = dw / 2 - f * dw
             length(f"N{k}", Region.DWS, (s_k, 0.0), (s_k, dd), dd)
 
     ordered = {k: vals[k] for k in sorted(vals, key=lambda n: (n[0], int(n[1:])))}
