@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from rampgis.errors import InputDataError
 from rampgis.units import inches_to_m
 
-__all__ = ["MeasureParams", "NEIGHBOURHOODS", "LINE_FITS", "BREAK_METHODS", "surface_params"]
+__all__ = ["MeasureParams", "NEIGHBOURHOODS", "LINE_FITS", "BREAK_METHODS", "FLARE_LINES",
+           "surface_params"]
 
 #: Neighbourhood rules for a reference line: the paper's fixed count, or a strip whose
 #: half-width follows the local density.
@@ -36,6 +37,10 @@ LINE_FITS = ("plane", "svd")
 #: segmentation of the height profile, the paper's consecutive-slope monitor, or a
 #: continuous two-segment (hinge) fit.
 BREAK_METHODS = ("segments", "paper", "hinge")
+
+#: Direction of the flare lines D and E: along the flare's own front (bottom) edge, or
+#: straight from the inner to the outer corner (the paper).
+FLARE_LINES = ("edge", "corners")
 
 
 @dataclass(frozen=True)
@@ -55,6 +60,16 @@ class MeasureParams:
         :mod:`rampgis.geometry` the point-to-point lines measure better end to end
         (40 synthetic ramps: D/E MAE 0.020 vs 0.092 pct, A 0.019 vs 0.022, B 0.094 vs
         0.088); with true corners both are equal.
+    flare_line : {"edge", "corners"}
+        Direction of the flare lines D1 / E1 from the inner corner P4 / P3.
+        ``"edge"`` (default): along the flare's front edge, the line fitted through the
+        front-most labeled flare points (:func:`rampgis.measure.flares.front_edge`), as
+        the inspector lays the 4 ft level "directly along that edge"; the corners'
+        direction where there are no labels or the edge cannot be fitted. On the field
+        sheet's real ramps that edge turns 5-13 degrees up the ramp from the center
+        ramp's bottom edge (the curb return bends), and the outer corner sits below it:
+        D and E err 0.07-0.48 % against the sheet along the edge (five values of r4,
+        r8, r12), up to 2.9 % to the corner. ``"corners"``: straight to P5 / P6 (the paper).
     gutter_fractions : tuple of float
         Positions of the two gutter lines parallel to the curb (F1, F2), as fractions of
         the gutter depth from the curb line.
@@ -145,6 +160,7 @@ class MeasureParams:
     fractions: tuple[float, ...] = (0.1, 0.5, 0.9)
     gutter_fractions: tuple[float, ...] = (1.0 / 3.0, 2.0 / 3.0)
     along_frame: bool = False
+    flare_line: str = "edge"
     n_nearest: int = 600
     neighbourhood: str = "nearest"
     strip_min_half_width_m: float = inches_to_m(1.0)
@@ -181,6 +197,9 @@ class MeasureParams:
                                  f"got {self.surface_neighbourhood!r}")
         if self.line_fit not in LINE_FITS:
             raise InputDataError(f"line_fit must be one of {LINE_FITS}, got {self.line_fit!r}")
+        if self.flare_line not in FLARE_LINES:
+            raise InputDataError(
+                f"flare_line must be one of {FLARE_LINES}, got {self.flare_line!r}")
         if self.break_method not in BREAK_METHODS:
             raise InputDataError(
                 f"break_method must be one of {BREAK_METHODS}, got {self.break_method!r}"

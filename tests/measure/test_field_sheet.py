@@ -8,16 +8,21 @@ ramps that pass QC (differences d = ours - sheet, pp or in):
 ======  ==  =========  ======    ======  ==  =========  ======
 family  n   mean |d|   max |d|   family  n   mean |d|   max |d|
 ======  ==  =========  ======    ======  ==  =========  ======
-A       12  0.44       1.08      H       12  0.58       1.05
-B       12  0.33       1.03      I       12  0.24       0.59
-C       12  0.62       0.96      J       12  0.37       0.95
-D        4  2.12       2.98      K       12  0.85       1.48
-E        3  1.83       4.13      L       12  5.36       21.49
-F        8  0.32       0.89      M        8  1.95       4.20
-G       12  1.03       2.65      N        8  0.86       1.78
+A       12  0.31       0.80      H       12  0.52       1.25
+B       12  0.33       1.02      I       12  0.23       0.59
+C       12  0.61       0.95      J       12  0.24       1.20
+D        4  1.24       4.61      K       12  0.85       1.47
+E        3  1.12       2.59      L       12  5.05       45.14
+F        8  0.32       0.89      M        8  1.96       4.20
+G       12  0.68       1.66      N        8  0.86       1.78
 ======  ==  =========  ======    ======  ==  =========  ======
 
-C and K together 0.73 in, A and B together 0.38 pp. ``n`` counts the pairs with both
+C and K together 0.73 in, A and B together 0.32 pp. The flare lines run along the
+flare's front edge (D 2.12 and E 1.83 pp when they ran to the outer corner; the worst,
+4.61 pp, is r7, whose sheet reads like our D and E swapped); the lines across the curb
+are numbered from the right flare (A 0.44, G 1.03, H 0.58, J 0.37 pp numbered from the
+left; L's worst, r12's left side, ends where its labeled landing ends, 65 in, against
+110.5 in on the sheet). ``n`` counts the pairs with both
 values (the sheet leaves none blank; E on three). G and H are laid as the inspector's
 levels (:mod:`rampgis.measure.gutter`); before, G was measured on 9 values (1.37 pp)
 and H on 3 (3.38 pp). The bounds sit a little above; the counts may not drop.
@@ -36,14 +41,14 @@ from .test_outline import SPARSE, real_measured_dir
 
 #: Family -> (bound on the mean |d|, bound on the worst |d|, fewest pairs measured).
 BOUNDS = {
-    "A": (0.50, 1.25, 12), "B": (0.40, 1.20, 12), "C": (0.70, 1.10, 12),
-    "D": (2.40, 3.40, 4), "E": (2.10, 4.60, 3), "F": (0.40, 1.00, 8),
-    "G": (1.15, 2.90, 12), "H": (0.70, 1.20, 12), "I": (0.30, 0.70, 12),
-    "J": (0.45, 1.10, 12), "K": (0.95, 1.70, 12), "L": (5.90, 23.0, 12),
+    "A": (0.36, 0.95, 12), "B": (0.40, 1.20, 12), "C": (0.70, 1.10, 12),
+    "D": (1.40, 4.90, 4), "E": (1.30, 2.90, 3), "F": (0.40, 1.00, 8),
+    "G": (0.80, 1.90, 12), "H": (0.60, 1.40, 12), "I": (0.30, 0.70, 12),
+    "J": (0.30, 1.35, 12), "K": (0.95, 1.70, 12), "L": (5.60, 47.0, 12),
     "M": (2.20, 4.70, 8), "N": (1.00, 2.00, 8),
 }
 #: Families pooled as the form reads them: widths (in), center slopes (pp).
-POOLED = {"CK": 0.80, "AB": 0.45}
+POOLED = {"CK": 0.80, "AB": 0.37}
 
 #: (ramp, feature) the sheet fails and the measurement passes: all within the rule
 #: set's margin of the limit (the ramp goes to review on them) ...
