@@ -21,15 +21,25 @@ the method's paper: a 2 ft level on the gutter pan perpendicular to the curb, a 
   shape: on real gutters the flow line is rounded and the pan warps, and a search that
   ended the pan there measured G on 4-7 in of it (woodlandADA_r12: 4 in, too few points
   for a line; r4: 7 in reading G1 7.1 % where the inspector's level read 3.5 % and the
-  24 in level reads 5.7 %).
+  24 in level reads 5.7 %). With labels, a break inside the labeled pan (125) is its
+  shape too (:func:`labeled_pan_ends`: r8's pan flattens from 5 % to 4 % 12 in out and
+  its labels end at 20-23 in).
+* Where the pan is narrower than the level, the level laid from the flow line bridges
+  the lip onto the road, and that is what the inspector reads (r4: an 18 in pan, a
+  steep lip, the sheet's 6.12 % against the pan's own 4.2 %). G is then the steeper of
+  the pan's line and the level's (:func:`level_reference_lines`), with a note where the
+  level's is taken: the pan's own slope is what the counter-slope limit is about, so a
+  flatter road under the level never makes the gutter read flatter than its pan.
 * H (road cross slope) starts where the pan ends (past the lip when a break ended it,
   else at the end of the G level) and spans ``params.road_length_m`` (48 in) or to the
   end of the data; the road's own curvature does not end it (a straight level bridges
   it), and it is measured when the data hold at least half that length.
 
-On the five Woodland ramps with a field sheet (human labels) this took G from 1.37 pp
-mean |d| over 9 values to 1.03 over 12, and H from 3.38 pp over 3 values (9 not
-measured: "only 11-18 in of road before its next slope break") to 0.58 pp over 12.
+On the five Woodland ramps with a field sheet (human labels) the levels took G from
+1.37 pp mean |d| over 9 values to 1.03 over 12, and H from 3.38 pp over 3 values (9 not
+measured: "only 11-18 in of road before its next slope break") to 0.58 pp over 12; the
+labeled pan ends and the level over a narrow pan's lip then G from 0.68 to 0.48 pp and
+H from 0.52 to 0.33 pp (12 values each, lines numbered from the right flare).
 
 F lines run parallel to the curb at ``params.gutter_fractions`` of the mean gutter
 depth, between the center ramp's side edges extended (gutter slope along the curb).
@@ -37,24 +47,29 @@ depth, between the center ramp's side edges extended (gutter slope along the cur
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from rampgis.measure.frame import RampFrame
-from rampgis.measure.landing import parallel_lines
-from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine
+from rampgis.measure.landing import labeled_surface_end, parallel_lines
+from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine, refine_line
 from rampgis.measure.params import MeasureParams, surface_params
 from rampgis.measure.profile import Extension, extend_edge
 from rampgis.measure.result import Measurements
-from rampgis.units import inches_to_m, m_to_inches
+from rampgis.ramp import Component
+from rampgis.units import inches_to_m, m_to_inches, slope_to_pct
 
 __all__ = [
     "UNBROKEN_GUTTER_M",
     "LevelSpan",
     "level_spans",
+    "LEVEL_BEYOND_PAN_M",
+    "level_reference_lines",
     "gutter_names",
     "find_gutter",
+    "labeled_pan_ends",
     "gutter_reference_lines",
     "road_reference_lines",
     "measure_gutter",
@@ -76,6 +91,45 @@ def find_gutter(index: PointIndex, frame: RampFrame, params: MeasureParams) -> E
     return extend_edge(index, frame.corner(4), frame.corner(3), frame.outward_bottom(), params,
                        min_change=params.gutter_slope_break, common=params.gutter_common,
                        unbroken_depth_m=UNBROKEN_GUTTER_M, surface="gutter")
+
+
+def labeled_pan_ends(index: PointIndex, labels: np.ndarray | None, gutter: Extension
+                     ) -> Extension:
+    """The gutter whose searches end where the labeled pan (125) ends, where no slope
+    break was found or the break comes before that end.
+
+    The pan's own curvature is not its end: on real gutters the pan flattens towards
+    its lip (woodlandADA_r8: 5 % over the first 12 in, 4 % over the next 9 in, the
+    labels ending at 20-23 in), and a break search sensitive enough for a 1 % lip
+    ended that pan at 12 in, where the inspector's level spans the whole pan. A break
+    beyond the labels' end is kept (labels drawn short of the lip). Where the labels
+    end the road begins, unless the kept break's road starts further out.
+
+    >>> from rampgis.measure.lines import PointIndex
+    >>> from rampgis.measure.profile import Break, Extension
+    >>> rng = np.random.default_rng(0)
+    >>> xy = rng.uniform([-0.5, -1.5], [0.5, 0.0], (4000, 2))
+    >>> lab = np.where(xy[:, 1] > -0.55, 125, 0)
+    >>> index = PointIndex.build(np.column_stack([xy, np.zeros(len(xy))]))
+    >>> near = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    >>> br = Break(d_m=0.3, z_m=0.0, found=True, slope_before=0.05, end_m=1.5,
+    ...            start_m=0.0, next_start_m=0.31, next_end_m=1.5)
+    >>> ext = Extension(near, np.array([0.0, -1.0]), (0.5,), (br,))
+    >>> out = labeled_pan_ends(index, lab, ext).breaks[0]
+    >>> round(out.d_m, 2), round(out.next_start_m, 2), out.found
+    (0.55, 0.55, True)
+    """
+    if labels is None:
+        return gutter
+    breaks = []
+    for i, br in enumerate(gutter.breaks):
+        got = labeled_surface_end(index, labels, gutter, i, code=int(Component.GUTTER))
+        end = None if got is None else got[0]
+        if end is not None and end > br.start_m and (not br.found or end > br.d_m):
+            road = br.next_start_m if np.isfinite(br.next_start_m) else end
+            br = dataclasses.replace(br, d_m=end, found=True, next_start_m=max(road, end))
+        breaks.append(br)
+    return dataclasses.replace(gutter, breaks=tuple(breaks))
 
 
 def gutter_reference_lines(
@@ -108,6 +162,9 @@ class LevelSpan:
         The road cross-slope line H (``h_end_m <= h_start_m`` where no road is left).
     pan_ended : bool
         Whether a slope break ended the pan (rather than the level's length or the data).
+    level_end_m : float
+        Where the 2 ft level laid from the flow line ends (its length, or the data's
+        end): beyond ``g_end_m`` where the pan is narrower than the level.
     """
 
     g_start_m: float
@@ -115,6 +172,7 @@ class LevelSpan:
     h_start_m: float
     h_end_m: float
     pan_ended: bool
+    level_end_m: float = float("nan")
 
 
 def level_spans(gutter: Extension, params: MeasureParams) -> list[LevelSpan]:
@@ -160,7 +218,28 @@ def level_spans(gutter: Extension, params: MeasureParams) -> list[LevelSpan]:
             g1 = min(g0 + params.gutter_level_m, data_end)
             h0 = g1
         h1 = min(h0 + params.road_length_m, data_end)
-        out.append(LevelSpan(float(g0), float(g1), float(h0), float(h1), pan_ended))
+        level = min(g0 + params.gutter_level_m, data_end)
+        out.append(LevelSpan(float(g0), float(g1), float(h0), float(h1), pan_ended,
+                             float(level)))
+    return out
+
+
+#: The level must reach this far beyond the pan's end to be read apart from the pan.
+LEVEL_BEYOND_PAN_M = inches_to_m(1.0)
+
+
+def level_reference_lines(frame: RampFrame, gutter: Extension, params: MeasureParams
+                          ) -> dict[str, RefLine]:
+    """The 2 ft levels ``"G1"``.. laid from the flow line where they reach beyond a pan
+    narrower than the level (over its lip onto the road)."""
+    out = {}
+    bottom = frame.edge(4, 3)
+    for i, span in enumerate(level_spans(gutter, params)):
+        if span.level_end_m - span.g_end_m >= LEVEL_BEYOND_PAN_M:
+            o = gutter.origin(i)
+            out[f"G{i + 1}"] = RefLine(o + span.g_start_m * gutter.outward,
+                                       o + span.level_end_m * gutter.outward,
+                                       start_bound=bottom if span.g_start_m == 0.0 else None)
     return out
 
 
@@ -183,15 +262,18 @@ def road_reference_lines(
 
 
 def measure_gutter(
-    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements
+    index: PointIndex, frame: RampFrame, params: MeasureParams, out: Measurements,
+    labels: np.ndarray | None = None,
 ) -> Extension | None:
-    """Find the gutter and measure F, G and H into *out*."""
+    """Find the gutter and measure F, G and H into *out*; with *labels* the pan ends
+    no nearer than its labels end (:func:`labeled_pan_ends`)."""
     gutter = find_gutter(index, frame, params)
     if gutter is None:
         out.missing(gutter_names(params),
                     "too few points beyond the bottom edge P4-P3: the crop does not cover the "
                     "gutter")
         return None
+    gutter = labeled_pan_ends(index, labels, gutter)
     out.regions["gutter"] = gutter.quad
     try:
         refs = gutter_reference_lines(frame, gutter, params)
@@ -206,6 +288,7 @@ def measure_gutter(
     for name, ref in refs.items():
         if out.measure(index, ref, line_params, slope=name) is not None and caveat:
             out.notes[name] = caveat
+    _read_levels(index, frame, gutter, line_params, params, out)
     lines, reasons = road_reference_lines(gutter, params)
     for name, reason in reasons.items():
         out.missing([name], reason)
@@ -213,3 +296,25 @@ def measure_gutter(
         if out.measure(index, ref, line_params, slope=name) is not None and caveat:
             out.notes[name] = caveat
     return gutter
+
+
+def _read_levels(index: PointIndex, frame: RampFrame, gutter: Extension,
+                 line_params: MeasureParams, params: MeasureParams, out: Measurements) -> None:
+    """Where the 2 ft level laid from the flow line reaches beyond a narrow pan, G is the
+    steeper of the pan's slope and the level's: the level is what the inspector reads
+    (it bridges the lip), the pan's own slope is what the counter-slope limit is about,
+    so neither may read a gutter flatter than it is."""
+    for name, ref in level_reference_lines(frame, gutter, params).items():
+        try:
+            fit = refine_line(index, ref, line_params)
+        except NotMeasurable:
+            continue
+        value = slope_to_pct(fit.slope)
+        pan = out.values.get(name)
+        if pan is not None and abs(value) <= abs(pan):
+            continue
+        se = None if fit.slope_se is None else slope_to_pct(fit.slope_se)
+        reach = m_to_inches(ref.length_m)
+        note = (f"the {reach:.0f} in level from the flow line, over the pan's lip, reads "
+                f"steeper than the pan" + ("" if pan is None else f" ({abs(pan):.2f} %)"))
+        out.put(name, value, fit, note, se=se)

@@ -64,6 +64,7 @@ __all__ = [
     "runs_past_reason",
     "find_landing",
     "labeled_landing_end",
+    "labeled_surface_end",
     "labeled_end_se",
     "break_se",
     "parallel_lines",
@@ -122,10 +123,13 @@ def labeled_end_se(along_m: np.ndarray, q: float = LABEL_END_QUANTILE) -> float:
     return float(extent * np.sqrt(q * (1.0 - q) / len(a)))
 
 
-def _labeled_end(
-    index: PointIndex, labels: np.ndarray, ext: Extension, i: int
+def labeled_surface_end(
+    index: PointIndex, labels: np.ndarray, ext: Extension, i: int,
+    code: int = int(Component.LANDING),
 ) -> tuple[float, float] | None:
-    """``(end, its standard error)`` of :func:`labeled_landing_end`, metres."""
+    """``(end, its standard error)`` in metres along the *i*-th search of *ext* of the
+    points labeled *code* (the landing by default, the gutter pan for 125); ``None``
+    as for :func:`labeled_landing_end`."""
     o, d = ext.origin(i), ext.outward
     reach = float(np.max(ext.depths_m)) + 3.0
     near = index.near_segment(o, o + reach * d, LABEL_STRIP_M)
@@ -133,7 +137,7 @@ def _labeled_end(
     along = rel @ d
     across = np.abs(rel @ np.array([-d[1], d[0]]))
     strip = (across <= LABEL_STRIP_M) & (along > 0)
-    land = strip & (labels[near] == int(Component.LANDING))
+    land = strip & (labels[near] == int(code))
     if land.sum() < 10:
         return None
     end = float(np.quantile(along[land], LABEL_END_QUANTILE))
@@ -155,7 +159,7 @@ def labeled_landing_end(
     """Distance (metres, from the top edge) at which the labeled landing ends along the
     *i*-th J line, or ``None`` when fewer than 10 landing points lie on it or the
     labels run to the end of the data (within :data:`LABEL_END_MARGIN_M`)."""
-    got = _labeled_end(index, labels, ext, i)
+    got = labeled_surface_end(index, labels, ext, i)
     return None if got is None else got[0]
 
 
@@ -215,7 +219,7 @@ def _with_labeled_ends(index: PointIndex, labels: np.ndarray | None, ext: Extens
         return ext, [None] * len(ext.breaks)
     breaks, used = [], []
     for i, br in enumerate(ext.breaks):
-        got = _labeled_end(index, labels, ext, i)
+        got = labeled_surface_end(index, labels, ext, i)
         end = None if got is None else got[0]
         take = end is not None and end > br.start_m and (not br.found or end > br.d_m)
         breaks.append(dataclasses.replace(br, d_m=end, found=True) if take else br)

@@ -181,7 +181,8 @@ def measure_ramp(
     sides = _sides(index, frame, params, lab, out, edge_se) if refine_edges else None
     measure_center(index, frame, params, out, sides, edge_se_m=edge_se)
     measure_flares(index, frame, params, out, lab, inner_se_m=edge_se.get("bottom"))
-    measure_gutter(index, frame, params, out)
+    measure_gutter(index, frame, params, out,
+                   labels=lab if params.gutter_ends_from_labels else None)
     measure_landing(index, frame, params, out, sides,
                     labels=lab if params.landing_ends_from_labels else None, edge_se_m=edge_se,
                     edge_turn_se=turn_se)

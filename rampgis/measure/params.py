@@ -140,7 +140,8 @@ class MeasureParams:
         road's next slope break).
     gutter_level_m : float
         Longest gutter counter-slope line G: the 2 ft level laid from the gutter's flow
-        line across the pan (24 in).
+        line across the pan (24 in); where the pan is narrower, the level over its lip
+        is read too and G is the steeper of the two.
     min_pan_m : float
         A slope break nearer than this to the flow line is the pan's own shape (a
         rounded flow line, a warp), not its end: the G line then spans the whole level
@@ -155,6 +156,10 @@ class MeasureParams:
         labels follow the walk as an inspector does). ``False``: only the slope break
         or the end of the data end it, for labels a model predicted (a segmenter that
         labels part of a landing would make L short).
+    gutter_ends_from_labels : bool
+        ``True`` (default): the gutter pan ends no nearer than its labels (125) end
+        (:func:`rampgis.measure.gutter.labeled_pan_ends`): the pan's own flattening
+        towards its lip is not its end. ``False`` for labels a model predicted.
     """
 
     fractions: tuple[float, ...] = (0.1, 0.5, 0.9)
@@ -186,6 +191,7 @@ class MeasureParams:
     surface_max_half_width_m: float = inches_to_m(12.0)
     gutter_common: bool = True
     landing_ends_from_labels: bool = True
+    gutter_ends_from_labels: bool = True
 
     def __post_init__(self) -> None:
         if self.neighbourhood not in NEIGHBOURHOODS:

@@ -112,8 +112,9 @@ def process_ramp(
     rs = load_rules(rules) if isinstance(rules, str) else rules
     geom = analyze_ramp(ramp, geometry_params or GeometryParams())
     if outline_from_labels == "auto":
-        # a model's landing labels may stop short of the landing: slope breaks end it
-        params = dataclasses.replace(params, landing_ends_from_labels=False)
+        # a model's landing or gutter labels may stop short: slope breaks end them
+        params = dataclasses.replace(params, landing_ends_from_labels=False,
+                                     gutter_ends_from_labels=False)
         own, _ = settle_outline(ramp, geom, geometry_params, outline_from_labels=False)
         if own.qc.passed:
             geom, outline, used = own, None, "geometry"

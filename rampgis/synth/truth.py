@@ -13,8 +13,10 @@ surfaces of :class:`~rampgis.synth.ramp_model.RampModel` - never on sampled poin
 * F1-F2: gutter slope parallel to the curb, across the ramp width, at 1/3 and 2/3 of
   the gutter width from the curb line; G1-G3: gutter counter slope perpendicular to the
   curb at 1/10, 5/10, 9/10 of the ramp width, from the curb line to the gutter's
-  road-side edge; H1-H3: road cross slope on the same lines continued
-  :data:`ROAD_LINE_M` beyond the gutter;
+  road-side edge, or the 2 ft level from the curb line over the pan's edge onto the
+  road where a pan narrower than the level reads steeper that way (G is the steeper
+  of the two, as :mod:`rampgis.measure.gutter` measures it); H1-H3: road cross slope
+  on the same lines continued :data:`ROAD_LINE_M` beyond the gutter;
 * the landing spans the ramp width between the extended side edges, from the top edge
   to the slope break: I1-I3 cross slope along u at 1/10, 5/10, 9/10 of its depth,
   K1-K3 its width along those lines, J1-J3 slope along v at 1/10, 5/10, 9/10 of the
@@ -45,7 +47,7 @@ import numpy as np
 from rampgis.rules import RuleSet, Verdict, judge, load_rules
 from rampgis.synth.design import RampDesign, to_params_json
 from rampgis.synth.ramp_model import RampModel, Region
-from rampgis.units import m_to_inches, slope_to_pct
+from rampgis.units import inches_to_m, m_to_inches, slope_to_pct
 
 __all__ = [
     "CORNER_NAMES",
@@ -61,6 +63,10 @@ CORNER_NAMES: tuple[str, ...] = ("P1", "P2", "P3", "P4", "P5", "P6")
 OUTLINE_ORDER: tuple[str, ...] = ("P5", "P4", "P3", "P6", "P2", "P1")
 #: Length of the H lines on the road beyond the gutter (3 ft).
 ROAD_LINE_M = 0.9144
+#: The inspector's level on the gutter (2 ft), laid from the curb line across the pan.
+GUTTER_LEVEL_M = float(inches_to_m(24.0))
+#: A level reaching this far beyond the pan's edge reads over the lip onto the road.
+LEVEL_BEYOND_PAN_M = float(inches_to_m(1.0))
 _FRACS3 = (0.1, 0.5, 0.9)
 _FRACS2 = (1.0 / 3.0, 2.0 / 3.0)
 _STEP_M = 0.002
@@ -115,6 +121,23 @@ def _line_slope(model: RampModel, region: Region, a_st, b_st) -> tuple[float, np
     return slope, ends
 
 
+def _level_slope(model: RampModel, s: float, length_m: float, gutter_m: float
+                 ) -> tuple[float, np.ndarray]:
+    """Least-squares slope of the designed pan and road under a level laid from the curb
+    line at *s* straight out over *length_m* (past the pan's edge at *gutter_m*)."""
+    n = max(int(np.ceil(length_m / _STEP_M)) + 1, 3)
+    t = -np.linspace(0.0, length_m, n)
+    ss = np.full(n, float(s))
+    pan = t >= -gutter_m
+    z = np.where(pan, model.region_height(Region.GUTTER_FRONT, ss, t),
+                 model.region_height(Region.ROAD, ss, t))
+    x = -t
+    xc = x - x.mean()
+    slope = float(np.dot(xc, z - z.mean()) / np.dot(xc, xc))
+    xy = model.to_xy(ss[[0, -1]], t[[0, -1]])
+    return slope, np.column_stack([xy, z[[0, -1]]])
+
+
 def _seg_ends(model: RampModel, region: Region, a_st, b_st) -> np.ndarray:
     s = np.array([a_st[0], b_st[0]], float)
     t = np.array([a_st[1], b_st[1]], float)
@@ -160,6 +183,11 @@ def ramp_truth(design: RampDesign, rules: RuleSet | str = "caltrans") -> RampTru
     for k, f in enumerate(_FRACS3, start=1):
         s_k = hw - f * w
         slope(f"G{k}", Region.GUTTER_FRONT, (s_k, 0.0), (s_k, -g))
+        if GUTTER_LEVEL_M - g >= LEVEL_BEYOND_PAN_M:  # the 2 ft level reads over the lip
+            level, ends = _level_slope(m, s_k, GUTTER_LEVEL_M, g)
+            if abs(level) > vals[f"G{k}"] / 100.0:
+                vals[f"G{k}"] = abs(float(slope_to_pct(level)))
+                lines[f"G{k}"] = ends
         slope(f"H{k}", Region.ROAD, (s_k, -g), (s_k, -g - ROAD_LINE_M))
     land_w = min(w, d.landing_width_m)
     for k, f in enumerate(_FRACS3, start=1):

@@ -8,13 +8,13 @@ ramps that pass QC (differences d = ours - sheet, pp or in):
 ======  ==  =========  ======    ======  ==  =========  ======
 family  n   mean |d|   max |d|   family  n   mean |d|   max |d|
 ======  ==  =========  ======    ======  ==  =========  ======
-A       12  0.31       0.80      H       12  0.52       1.25
+A       12  0.31       0.80      H       12  0.33       1.25
 B       12  0.33       1.02      I       12  0.23       0.59
 C       12  0.61       0.95      J       12  0.24       1.20
 D        4  1.24       4.61      K       12  0.85       1.47
 E        3  1.12       2.59      L       12  5.05       45.14
-F        8  0.32       0.89      M        8  1.96       4.20
-G       12  0.68       1.66      N        8  0.86       1.78
+F        8  0.35       0.74      M        8  1.96       4.20
+G       12  0.48       1.65      N        8  0.86       1.78
 ======  ==  =========  ======    ======  ==  =========  ======
 
 C and K together 0.73 in, A and B together 0.32 pp. The flare lines run along the
@@ -25,7 +25,9 @@ left; L's worst, r12's left side, ends where its labeled landing ends, 65 in, ag
 110.5 in on the sheet). ``n`` counts the pairs with both
 values (the sheet leaves none blank; E on three). G and H are laid as the inspector's
 levels (:mod:`rampgis.measure.gutter`); before, G was measured on 9 values (1.37 pp)
-and H on 3 (3.38 pp). The bounds sit a little above; the counts may not drop.
+and H on 3 (3.38 pp); before the pan ended where its labels end and the level was read
+over a narrow pan's lip, G 0.68 pp (r8 1.2-1.4 pp steep on a 12 in piece of its pan)
+and H 0.52 pp. The bounds sit a little above; the counts may not drop.
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ from .test_outline import SPARSE, real_measured_dir
 #: Family -> (bound on the mean |d|, bound on the worst |d|, fewest pairs measured).
 BOUNDS = {
     "A": (0.36, 0.95, 12), "B": (0.40, 1.20, 12), "C": (0.70, 1.10, 12),
-    "D": (1.40, 4.90, 4), "E": (1.30, 2.90, 3), "F": (0.40, 1.00, 8),
-    "G": (0.80, 1.90, 12), "H": (0.60, 1.40, 12), "I": (0.30, 0.70, 12),
+    "D": (1.40, 4.90, 4), "E": (1.30, 2.90, 3), "F": (0.40, 0.85, 8),
+    "G": (0.55, 1.80, 12), "H": (0.40, 1.40, 12), "I": (0.30, 0.70, 12),
     "J": (0.30, 1.35, 12), "K": (0.95, 1.70, 12), "L": (5.60, 47.0, 12),
     "M": (2.20, 4.70, 8), "N": (1.00, 2.00, 8),
 }
@@ -56,7 +58,7 @@ MISSED = {
     ("woodlandADA_r8_Left_GND_16", "C"), ("woodlandADA_r8_Left_GND_16", "K"),
     ("woodlandADA_r7_Left_GND_36", "C"), ("woodlandADA_r7_Left_GND_36", "K"),
     ("woodlandADA_r7_Left_GND_36", "M"), ("woodlandADA_r7_Left_GND_36", "F"),
-    ("woodlandADA_r12_Right_GND_4", "G"),  # 5.08 %, sheet 5.24 % (limit 5.2 %)
+    ("woodlandADA_r12_Right_GND_4", "G"),  # 5.00 %, sheet 5.24 % (limit 5.2 %)
     # ... but this one, passed clear of the margin: the cross slope B (1.15 %,
     # sheet 2.18 %)
     ("woodlandADA_r7_Left_GND_36", "B"),
@@ -64,7 +66,6 @@ MISSED = {
 MISSED_CLEAR = {("woodlandADA_r7_Left_GND_36", "B")}
 #: (ramp, feature) the measurement fails and the sheet passes.
 FALSE_ALARMS = {
-    ("woodlandADA_r8_Left_GND_16", "G"),
     ("woodlandADA_r7_Left_GND_36", "I"), ("woodlandADA_r7_Left_GND_36", "J"),
 }
 #: Ramp statuses of the measurement (the sheet's: review for r8, non_compliant else).

@@ -11,8 +11,8 @@ from rampgis.measure import process as proc
 from rampgis.measure.params import MeasureParams
 from rampgis.synth import sample_ramp_crop
 
-#: What "auto" measures with: a model's labels never end the landing.
-MODEL = MeasureParams(landing_ends_from_labels=False)
+#: What "auto" measures with: a model's labels never end the landing or the gutter pan.
+MODEL = MeasureParams(landing_ends_from_labels=False, gutter_ends_from_labels=False)
 
 
 @pytest.fixture(scope="module")

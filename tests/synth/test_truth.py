@@ -14,7 +14,7 @@ from rampgis.synth.design import sample_design
 from rampgis.synth.materials import Material
 from rampgis.synth.ramp_model import RampModel
 from rampgis.synth.truth import OUTLINE_ORDER, ramp_truth, truth_record
-from rampgis.units import m_to_inches
+from rampgis.units import inches_to_m, m_to_inches
 
 PCT_TOL = 0.01  # percentage points, planar designs
 IN_TOL = 0.05  # inches
@@ -42,6 +42,17 @@ def planar_crops():
     return out
 
 
+def _level_reading(pan: float, road: float, gutter_m: float) -> float | None:
+    """Least-squares slope of a pan rising at *pan* for *gutter_m*, then a road at
+    *road*, under a 24 in level from the curb line (``None`` where the pan is as wide)."""
+    length = inches_to_m(24.0)
+    if length - gutter_m < inches_to_m(1.0):
+        return None
+    x = np.linspace(0.0, length, 4001)
+    z = np.where(x <= gutter_m, pan * x, pan * gutter_m + road * (x - gutter_m))
+    return float(np.polyfit(x, z, 1)[0])
+
+
 def test_slopes_match_plane_fits_of_each_component(planar_crops):
     for crop, tr in planar_crops:
         d, v = tr.design, tr.values
@@ -60,7 +71,12 @@ def test_slopes_match_plane_fits_of_each_component(planar_crops):
         assert abs(100 * grad(lab == 123) @ u) == pytest.approx(v["E1"], abs=PCT_TOL)
         g = grad(lab == 125)
         assert abs(100 * g @ u) == pytest.approx(v["F1"], abs=PCT_TOL)
-        assert abs(100 * g @ w) == pytest.approx(v["G2"], abs=PCT_TOL)
+        pan = abs(100 * g @ w)
+        level = _level_reading(pan / 100.0, d.road_cross_slope, d.gutter_width_m)
+        if level is None:  # a pan as wide as the level: its own slope
+            assert v["G2"] == pytest.approx(pan, abs=PCT_TOL)
+        else:  # narrower: the steeper of the pan and the 2 ft level over its edge
+            assert v["G2"] == pytest.approx(max(pan, 100 * level), abs=PCT_TOL)
         g = grad(lab == 124)
         assert abs(100 * g @ u) == pytest.approx(v["I2"], abs=PCT_TOL)
         assert abs(100 * g @ w) == pytest.approx(v["J2"], abs=PCT_TOL)
