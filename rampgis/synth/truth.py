@@ -104,6 +104,12 @@ class RampTruth:
     verdict: Verdict = field(repr=False)
 
 
+def _lsq_slope(x: np.ndarray, z: np.ndarray) -> float:
+    """Least-squares slope of heights *z* against distances *x*."""
+    xc = x - x.mean()
+    return float(np.dot(xc, z - z.mean()) / np.dot(xc, xc))
+
+
 def _line_slope(model: RampModel, region: Region, a_st, b_st) -> tuple[float, np.ndarray]:
     """Least-squares slope of the designed surface of *region* along a local segment."""
     a_st, b_st = np.asarray(a_st, float), np.asarray(b_st, float)
@@ -113,9 +119,7 @@ def _line_slope(model: RampModel, region: Region, a_st, b_st) -> tuple[float, np
     s = a_st[0] + w * (b_st[0] - a_st[0])
     t = a_st[1] + w * (b_st[1] - a_st[1])
     z = model.region_height(region, s, t)
-    x = w * length
-    xc = x - x.mean()
-    slope = float(np.dot(xc, z - z.mean()) / np.dot(xc, xc))
+    slope = _lsq_slope(w * length, z)
     xy = model.to_xy(s[[0, -1]], t[[0, -1]])
     ends = np.column_stack([xy, z[[0, -1]]])
     return slope, ends
@@ -131,9 +135,7 @@ def _level_slope(model: RampModel, s: float, length_m: float, gutter_m: float
     pan = t >= -gutter_m
     z = np.where(pan, model.region_height(Region.GUTTER_FRONT, ss, t),
                  model.region_height(Region.ROAD, ss, t))
-    x = -t
-    xc = x - x.mean()
-    slope = float(np.dot(xc, z - z.mean()) / np.dot(xc, xc))
+    slope = _lsq_slope(-t, z)
     xy = model.to_xy(ss[[0, -1]], t[[0, -1]])
     return slope, np.column_stack([xy, z[[0, -1]]])
 
