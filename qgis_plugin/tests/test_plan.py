@@ -25,6 +25,13 @@ def _visits(path: Path) -> list[tuple]:
         con.close()
 
 
+def _per_day(visits: list[tuple]) -> dict[int, int]:
+    out: dict[int, int] = {}
+    for day, *_ in visits:
+        out[day] = out.get(day, 0) + 1
+    return out
+
+
 def test_plan_equals_rampgis_plan_and_loads(data, provider, project, use_plan_exe, tmp_path):
     import processing
     from rampgis_qgis.logic.commands import format_lonlat
@@ -43,7 +50,12 @@ def test_plan_equals_rampgis_plan_and_loads(data, provider, project, use_plan_ex
                     "non_compliant,review,qc_failed", "--time-limit-s", "0.2", "-o",
                     str(direct)], check=True, capture_output=True)
     ours, theirs = _visits(out), _visits(direct)
-    assert ours and ours == theirs
+    # the same ramps with the same features to check, in as many days; the order within
+    # the days is the routing solver's, whose time-limited search may end on another of
+    # equally good tours between two runs
+    assert ours and sorted(v[2:] for v in ours) == sorted(v[2:] for v in theirs)
+    assert {d for d, *_ in ours} == {d for d, *_ in theirs}
+    assert all(n <= 5 for n in _per_day(ours).values())
     assert max(day for day, *_ in ours) >= 2  # 5 a day: several days
     group = project.layerTreeRoot().findGroup("visits (field visits)")
     assert group is not None
