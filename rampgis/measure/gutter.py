@@ -30,6 +30,11 @@ the method's paper: a 2 ft level on the gutter pan perpendicular to the curb, a 
   the pan's line and the level's (:func:`level_reference_lines`), with a note where the
   level's is taken: the pan's own slope is what the counter-slope limit is about, so a
   flatter road under the level never makes the gutter read flatter than its pan.
+* Each G line starts at its own flow line (:func:`flow_line_starts`): the lowest point
+  of its profile near the edge, where the heights fall to it from the search's start
+  (an outline whose bottom edge sits up the ramp at one end; with the segmenter's labels
+  on woodlandADA_r4, G1 read the ramp's tail, 16.7 %, and the segmenter-label G on the
+  field sheet fell from 2.29 to 0.72 pp mean |d|).
 * H (road cross slope) starts where the pan ends (past the lip when a break ended it,
   else at the end of the G level) and spans ``params.road_length_m`` (48 in) or to the
   end of the data; the road's own curvature does not end it (a straight level bridges
@@ -56,7 +61,7 @@ from rampgis.measure.frame import RampFrame
 from rampgis.measure.landing import labeled_surface_end, parallel_lines
 from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine, refine_line
 from rampgis.measure.params import MeasureParams, surface_params
-from rampgis.measure.profile import Extension, extend_edge
+from rampgis.measure.profile import START_WINDOW_M, Extension, extend_edge, height_profile
 from rampgis.measure.result import Measurements
 from rampgis.ramp import Component
 from rampgis.units import inches_to_m, m_to_inches, slope_to_pct
@@ -70,6 +75,8 @@ __all__ = [
     "gutter_names",
     "find_gutter",
     "labeled_pan_ends",
+    "FLOW_LINE_FALL_M",
+    "flow_line_starts",
     "gutter_reference_lines",
     "road_reference_lines",
     "measure_gutter",
@@ -128,6 +135,51 @@ def labeled_pan_ends(index: PointIndex, labels: np.ndarray | None, gutter: Exten
         if end is not None and end > br.start_m and (not br.found or end > br.d_m):
             road = br.next_start_m if np.isfinite(br.next_start_m) else end
             br = dataclasses.replace(br, d_m=end, found=True, next_start_m=max(road, end))
+        breaks.append(br)
+    return dataclasses.replace(gutter, breaks=tuple(breaks))
+
+
+#: Fall from a search's start to a lower point before the pan that moves its flow line.
+FLOW_LINE_FALL_M = inches_to_m(0.25)
+#: Bins of the profile in which the flow line (the lowest bin) is looked for.
+FLOW_BIN_M = inches_to_m(1.0)
+
+
+def flow_line_starts(index: PointIndex, gutter: Extension, params: MeasureParams
+                     ) -> Extension:
+    """Each search of the gutter starting at its own flow line: the lowest point of its
+    profile (1 in median bins) within :data:`START_WINDOW_M` of its start and short of the
+    pan's end, where the heights fall at least :data:`FLOW_LINE_FALL_M` to it.
+
+    The level is laid from the flow line. One search across the whole ramp width places
+    the start for all three lines, and where the bottom edge sits up the ramp at one end
+    (an outline from a segmenter's labels: woodlandADA_r4, 11 in up at the right flare),
+    the line there started on the ramp's tail and read G1 16.7 % falling. A pan that
+    rises from its start is left as it is.
+    """
+    breaks = []
+    for i, br in enumerate(gutter.breaks):
+        prof = height_profile(index, gutter.origin(i), gutter.outward, params)
+        stop = br.start_m + START_WINDOW_M
+        if br.found and br.d_m - br.start_m >= params.min_pan_m:  # a pan's end, not its shape
+            stop = min(stop, br.d_m - params.min_pan_m)
+        sel = (prof.d >= br.start_m) & (prof.d <= stop)
+        if sel.sum() < params.min_points:
+            breaks.append(br)
+            continue
+        d, z = prof.d[sel], prof.z[sel]
+        bins = np.floor((d - d[0]) / FLOW_BIN_M).astype(np.intp)
+        ub, first = np.unique(bins, return_index=True)
+        counts = np.diff(np.append(first, len(z)))
+        med = np.array([np.median(part) for part in np.split(z, first[1:])])
+        ok = np.flatnonzero(counts >= 3)
+        if len(ok) < 3:
+            breaks.append(br)
+            continue
+        k = ok[int(np.argmin(med[ok]))]
+        if k != ok[0] and med[ok[0]] - med[k] >= FLOW_LINE_FALL_M:
+            start = float(d[0] + (ub[k] + 0.5) * FLOW_BIN_M)
+            br = dataclasses.replace(br, start_m=start)
         breaks.append(br)
     return dataclasses.replace(gutter, breaks=tuple(breaks))
 
@@ -273,7 +325,7 @@ def measure_gutter(
                     "too few points beyond the bottom edge P4-P3: the crop does not cover the "
                     "gutter")
         return None
-    gutter = labeled_pan_ends(index, labels, gutter)
+    gutter = flow_line_starts(index, labeled_pan_ends(index, labels, gutter), params)
     out.regions["gutter"] = gutter.quad
     try:
         refs = gutter_reference_lines(frame, gutter, params)

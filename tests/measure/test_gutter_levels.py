@@ -156,3 +156,41 @@ def test_levels_stop_at_the_end_of_the_data():
     s = _spans(5.0, found=False, end_m=0.1 + inches_to_m(10.0))
     assert s.g_end_m == pytest.approx(0.1 + inches_to_m(10.0))
     assert s.h_end_m <= s.h_start_m
+
+
+def _tail_then_pan(fall_m: float, tail_m: float = 0.3, seed: int = 3):
+    """Points falling *fall_m* over *tail_m* out from the edge (the ramp's tail below a
+    bottom edge drawn up the ramp), then a pan rising 4 %; one common search from 0."""
+    from rampgis.measure.lines import PointIndex
+
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform([-0.5, -1.5], [0.5, 0.0], (20000, 2))
+    d = -xy[:, 1]
+    z = np.where(d < tail_m, fall_m * (1 - d / max(tail_m, 1e-9)), 0.04 * (d - tail_m))
+    z = z + rng.normal(0.0, 0.002, len(z))
+    index = PointIndex.build(np.column_stack([xy, z]))
+    br = Break(d_m=0.1, z_m=0.0, found=True, slope_before=-0.1, end_m=1.5, start_m=0.0,
+               next_start_m=0.1, next_end_m=1.5)
+    ext = Extension(np.array([[-0.4, 0.0, 0.0], [0.4, 0.0, 0.0]]), np.array([0.0, -1.0]),
+                    (0.1, 0.5, 0.9), (br, br, br))
+    return index, ext
+
+
+@pytest.mark.parametrize(("fall_in", "moved"), [(2.0, True), (0.4, True), (0.1, False)])
+def test_each_line_starts_at_its_flow_line(fall_in, moved):
+    from rampgis.measure.gutter import flow_line_starts
+
+    index, ext = _tail_then_pan(inches_to_m(fall_in))
+    out = flow_line_starts(index, ext, MeasureParams())
+    for br in out.breaks:
+        if moved:  # the lowest inch bin, at the joint 0.3 m out
+            assert br.start_m == pytest.approx(0.3, abs=inches_to_m(1.5))
+        else:  # a fall within the noise and the 1/4 in tolerance: the start stays
+            assert br.start_m == 0.0
+
+
+def test_a_pan_rising_from_the_edge_keeps_its_start():
+    from rampgis.measure.gutter import flow_line_starts
+
+    index, ext = _tail_then_pan(0.0, tail_m=0.0)
+    assert all(br.start_m == 0.0 for br in flow_line_starts(index, ext, MeasureParams()).breaks)
