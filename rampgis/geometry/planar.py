@@ -44,7 +44,8 @@ from rampgis.errors import GeometryError
 from rampgis.geometry.lines import Line2D
 from rampgis.geometry.planes import Plane
 
-__all__ = ["EdgeFit", "intersection_line", "break_line", "split_cost", "edge_between"]
+__all__ = ["EdgeFit", "intersection_line", "break_line", "split_cost", "edge_between",
+           "robust_scale"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -110,7 +111,9 @@ def intersection_line(p: Plane, q: Plane, *, min_gradient_diff: float = MIN_GRAD
     return Line2D(float(dg[0]), float(dg[1]), float(c))
 
 
-def _robust_scale(r: np.ndarray) -> float:
+def robust_scale(r: np.ndarray) -> float:
+    """Robust standard deviation of residuals *r* about zero (1.4826 x their median
+    absolute value), at least 1 mm."""
     return max(1.4826 * float(np.median(np.abs(r))), _MIN_SCALE_M)
 
 

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rampgis.geometry.planar import robust_scale
 from rampgis.measure.frame import RampFrame
 from rampgis.measure.lines import PointIndex, RefLine
 from rampgis.measure.params import MeasureParams
@@ -122,7 +123,7 @@ def front_edge(xy_m: np.ndarray, start, end, side: int) -> FrontEdge | None:
     while True:  # drop only: ends within len(ms) rounds
         slope, icpt = np.polyfit(ms[keep], mt[keep], 1)
         r = mt - (slope * ms + icpt)
-        scale = max(1.4826 * float(np.median(np.abs(r[keep]))), 1e-3)
+        scale = robust_scale(r[keep])
         new = keep & (np.abs(r) <= 3.0 * scale)
         if new.sum() < _EDGE_MIN_BINS or new.sum() == keep.sum():
             break

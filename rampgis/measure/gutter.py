@@ -58,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rampgis.measure.frame import RampFrame
-from rampgis.measure.landing import labeled_surface_end, parallel_lines
+from rampgis.measure.landing import parallel_lines, with_labeled_ends
 from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine, refine_line
 from rampgis.measure.params import MeasureParams, surface_params
 from rampgis.measure.profile import START_WINDOW_M, Extension, extend_edge, height_profile
@@ -126,17 +126,7 @@ def labeled_pan_ends(index: PointIndex, labels: np.ndarray | None, gutter: Exten
     >>> round(out.d_m, 2), round(out.next_start_m, 2), out.found
     (0.55, 0.55, True)
     """
-    if labels is None:
-        return gutter
-    breaks = []
-    for i, br in enumerate(gutter.breaks):
-        got = labeled_surface_end(index, labels, gutter, i, code=int(Component.GUTTER))
-        end = None if got is None else got[0]
-        if end is not None and end > br.start_m and (not br.found or end > br.d_m):
-            road = br.next_start_m if np.isfinite(br.next_start_m) else end
-            br = dataclasses.replace(br, d_m=end, found=True, next_start_m=max(road, end))
-        breaks.append(br)
-    return dataclasses.replace(gutter, breaks=tuple(breaks))
+    return with_labeled_ends(index, labels, gutter, int(Component.GUTTER))[0]
 
 
 #: Fall from a search's start to a lower point before the pan that moves its flow line.

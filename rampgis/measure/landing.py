@@ -65,6 +65,7 @@ __all__ = [
     "find_landing",
     "labeled_landing_end",
     "labeled_surface_end",
+    "with_labeled_ends",
     "labeled_end_se",
     "break_se",
     "parallel_lines",
@@ -210,19 +211,25 @@ def break_se(index: PointIndex, ext: Extension, i: int, params: MeasureParams
     return float(np.sqrt(2.0 * sigma2 / curv) * rejection_factor(res, params.reject_m))
 
 
-def _with_labeled_ends(index: PointIndex, labels: np.ndarray | None, ext: Extension
-                       ) -> tuple[Extension, list[float | None]]:
-    """The landing whose searches end at the labeled end where no slope break was found
-    or the break comes before it (a joint line in the walk reads as a break), and per
-    search the standard error of the labeled end taken (``None`` where none was)."""
+def with_labeled_ends(index: PointIndex, labels: np.ndarray | None, ext: Extension,
+                      code: int = int(Component.LANDING)
+                      ) -> tuple[Extension, list[float | None]]:
+    """*ext* whose searches end at the end of the points labeled *code* (the landing by
+    default, the gutter pan for 125) where no slope break was found or the break comes
+    before it (a joint line in the walk, a pan's own curvature, reads as a break), and per
+    search the standard error of the labeled end taken (``None`` where none was). The
+    surface beyond starts at the labeled end, unless the kept break's starts further."""
     if labels is None:
         return ext, [None] * len(ext.breaks)
     breaks, used = [], []
     for i, br in enumerate(ext.breaks):
-        got = labeled_surface_end(index, labels, ext, i)
+        got = labeled_surface_end(index, labels, ext, i, code)
         end = None if got is None else got[0]
         take = end is not None and end > br.start_m and (not br.found or end > br.d_m)
-        breaks.append(dataclasses.replace(br, d_m=end, found=True) if take else br)
+        if take:
+            beyond = br.next_start_m if np.isfinite(br.next_start_m) else end
+            br = dataclasses.replace(br, d_m=end, found=True, next_start_m=max(beyond, end))
+        breaks.append(br)
         used.append(got[1] if take else None)
     return dataclasses.replace(ext, breaks=tuple(breaks)), used
 
@@ -302,7 +309,7 @@ def measure_landing(
                     "too few points beyond the top edge P1-P2: the crop does not cover the "
                     "landing")
         return None
-    landing, by_label = _with_labeled_ends(index, labels, landing)
+    landing, by_label = with_labeled_ends(index, labels, landing)
     out.regions["landing"] = landing.quad
     try:
         refs = landing_reference_lines(frame, landing, params, sides)
