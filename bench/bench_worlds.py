@@ -39,11 +39,23 @@ import numpy as np
 from rampgis.synth.worlds import SCANNER_MODELS, WORLDS, World, generate_world_scene
 
 STYLES = ("suburban", "downtown", "residential", "ramp_free")
-SPLITS = {"train": (20000, 3), "cal": (30000, 1), "test": (40000, 1)}
+SPLITS = {"train": (20000, 3), "cal": (30000, 1), "test": (40000, 2)}
 FREE_DENSITIES = {"sparse": (90.0, 110.0), "dense": (2000.0, 3000.0)}
 #: Ramps sparser than this (120-123 points per m^2 of their box; the sparsest of the 26
 #: real crops has about 100) are "difficult": counted apart, neither found nor missed.
 MIN_DENSITY = 50.0
+
+
+def _recipes():
+    from rampgis.detect.augment import AugmentConfig
+
+    return {
+        # the shipped detector's recipe
+        "v1": AugmentConfig(p_drop_intensity=0.1),
+        # v1 and another scanner's look: points on rings or parallel profiles only, and a
+        # density that swells and fades across the patch
+        "v2": AugmentConfig(p_drop_intensity=0.1, p_scan_pattern=0.3, p_density_field=0.3),
+    }
 
 
 def _jobs_for(root: Path) -> list[tuple[str, World, int]]:
@@ -90,6 +102,7 @@ def _unseen(model: str) -> set[str]:
     """Scanner models and styles a model never trained on: ``all`` none, ``no-A+B`` A and
     B, ``old`` (the detector trained on the default generator only) every scanner but
     the MX9 pair and every style but suburban."""
+    model = model.split("@", 1)[0]  # a recipe's suffix (no-x@v2) names no world
     if model.startswith("all"):  # all, or a variant of it (all-v1 ...)
         return set()
     if model == "old":
@@ -134,18 +147,18 @@ def cmd_prerender(args) -> None:
 def cmd_train(args) -> None:
     import torch
 
-    from rampgis.detect.augment import AugmentConfig
     from rampgis.detect.sampler import SamplerConfig
     from rampgis.detect.train import train_detector
     from rampgis.evaluate.splits import default_real_dir
 
     torch.set_num_threads(args.threads)
+    recipes = _recipes()
     root = Path(args.root)
     dirs = _dirs(root, "train", _left_out(args.model))
     out = _weights(root, args.model)
     print(f"train {args.model}: {len(dirs)} scenes -> {out}", flush=True)
     real = default_real_dir() if args.real else None
-    sampler = SamplerConfig(augment=AugmentConfig(p_drop_intensity=0.1))
+    sampler = SamplerConfig(augment=recipes[args.recipe])
     m = train_detector(data_dirs=dirs, real_dir=real, out_path=out, seed=args.seed,
                        steps=args.steps, cache_dir=root / "cache", progress=True,
                        sampler=sampler)
@@ -346,6 +359,9 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--real", action=argparse.BooleanOptionalAction, default=True)
+    p.add_argument("--recipe", choices=("v1", "v2"), default="v1",
+                   help="augmentations (v2: v1 plus scan patterns and density fields); "
+                        "name the model NAME@v2 to keep both")
     p.set_defaults(func=cmd_train)
     p = sub.add_parser("calibrate", help="fit the calibration of one model")
     p.add_argument("root")

@@ -4,10 +4,12 @@ A patch is a square of ``patch_px`` pixels of ``pixel_m`` metres at any angle an
 mirroring: each occupied fine pixel (jittered inside itself, so rotation leaves no moire)
 is rotated into the patch frame and its count and sums are added with ``bincount``, then
 encoded by :func:`rampgis.bev.render.encode_bands` exactly as inference renders a tile.
-Augmentations: rotation, flips, density thinning (binomial, per point), intensity
-gain/offset/gamma, a height offset, empty occluder rectangles (scan shadows), and pasted
-crops (real or synthetic ramps, or ramp-free ground) into a scene or alone on an empty
-canvas ("islands", like a crop given as a tile).
+Augmentations: rotation, flips, density thinning (binomial, per point), scan patterns
+(:class:`ScanPattern`: the rings of a spinning multi-beam head or the parallel profiles
+of a line scanner, with empty ground between them, as another scanner leaves it),
+intensity gain/offset/gamma, a height offset, empty occluder rectangles (scan shadows),
+and pasted crops (real or synthetic ramps, or ramp-free ground) into a scene or alone on
+an empty canvas ("islands", like a crop given as a tile).
 
 Boxes are patch pixel coordinates ``(col0, row0, col1, row1)``; the mask is the convex
 hull of each ramp's pixels (center ramp + warning + flares are one convex trapezoid), so
@@ -26,7 +28,16 @@ from rampgis.bev.grid import RasterGrid
 from rampgis.bev.render import BandSums, encode_bands
 from rampgis.detect.data import FineRaster
 
-__all__ = ["AugmentConfig", "PatchSample", "PatchSums", "cut_patch", "encode_patch", "paste"]
+__all__ = [
+    "AugmentConfig",
+    "PatchSample",
+    "PatchSums",
+    "ScanPattern",
+    "cut_patch",
+    "encode_patch",
+    "paste",
+    "random_scan_pattern",
+]
 
 
 @dataclass(frozen=True)
@@ -43,6 +54,96 @@ class AugmentConfig:
     #: Probability that a patch is encoded as from a file without intensity (the
     #: intensity band then repeats the height band, as at inference).
     p_drop_intensity: float = 0.1
+    #: Probability that a cut keeps only the points of a scan pattern
+    #: (:func:`random_scan_pattern`): rings or parallel profiles.
+    p_scan_pattern: float = 0.0
+    #: Ring or profile spacing at the patch centre, metres (drawn log-uniform).
+    pattern_spacing_m: tuple[float, float] = (0.15, 0.9)
+    #: Fraction of each spacing that holds points.
+    pattern_duty: tuple[float, float] = (0.25, 0.7)
+    #: Probability that a patch's density is multiplied by a smooth random field
+    #: (:func:`density_field`): density that swells and fades across the ground, as a
+    #: scanner's overlapping passes and its range leave it. Heights and intensities keep
+    #: their means.
+    p_density_field: float = 0.0
+    #: Standard deviation of the field's natural log.
+    density_field_sigma: tuple[float, float] = (0.2, 0.7)
+    #: Correlation length of the field, metres.
+    density_field_m: tuple[float, float] = (0.6, 4.0)
+
+
+@dataclass(frozen=True)
+class ScanPattern:
+    """Where a scanner's points fall: rings around a head, or parallel profiles.
+
+    ``kind`` is ``"rings"`` (a spinning multi-beam head at ``origin_xy``; ring spacing
+    grows in proportion to the distance, ``spacing_m`` at ``ref_range_m``) or
+    ``"profiles"`` (lines across the direction ``angle_rad``, ``spacing_m`` apart).
+    ``duty`` is the fraction of each spacing that holds points; ``phase`` shifts the
+    pattern. Coordinates are those of the raster the patch is cut from (metres).
+    """
+
+    kind: str
+    spacing_m: float
+    duty: float
+    phase: float = 0.0
+    origin_xy: tuple[float, float] = (0.0, 0.0)
+    ref_range_m: float = 10.0
+    angle_rad: float = 0.0
+
+    def keep(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether points at *x*, *y* (metres) lie on the pattern."""
+        if self.kind == "rings":
+            r = np.hypot(x - self.origin_xy[0], y - self.origin_xy[1])
+            q = self.spacing_m / self.ref_range_m  # spacing / range, constant
+            t = np.log(np.maximum(r, 0.5)) / np.log1p(q)
+        elif self.kind == "profiles":
+            t = (x * np.cos(self.angle_rad) + y * np.sin(self.angle_rad)) / self.spacing_m
+        else:
+            raise ValueError(f"unknown scan pattern {self.kind!r}: rings or profiles")
+        return np.mod(t + self.phase, 1.0) < self.duty
+
+
+def density_field(
+    shape: tuple[int, int], rng: np.random.Generator, *, sigma: float, length_px: float
+) -> np.ndarray:
+    """A smooth positive random field of *shape* whose log has standard deviation *sigma*
+    and correlation length about *length_px* pixels (Gaussian-filtered white noise).
+
+    >>> f = density_field((64, 64), np.random.default_rng(0), sigma=0.5, length_px=5.0)
+    >>> f.shape, bool(f.min() > 0), round(float(np.log(f).std()), 2)
+    ((64, 64), True, 0.5)
+    """
+    from scipy.ndimage import gaussian_filter
+
+    g = gaussian_filter(rng.standard_normal(shape), max(length_px, 0.5), mode="wrap")
+    sd = g.std()
+    return np.exp(sigma * (g - g.mean()) / (sd if sd > 0 else 1.0))
+
+
+def random_scan_pattern(
+    rng: np.random.Generator, centre_xy: tuple[float, float], aug: AugmentConfig
+) -> ScanPattern | None:
+    """A random :class:`ScanPattern` around *centre_xy*, or ``None`` (probability
+    ``1 - aug.p_scan_pattern``).
+
+    >>> aug = AugmentConfig(p_scan_pattern=1.0)
+    >>> p = random_scan_pattern(np.random.default_rng(0), (5.0, 5.0), aug)
+    >>> p.kind in ("rings", "profiles"), 0.15 <= p.spacing_m <= 0.9
+    (True, True)
+    """
+    if aug.p_scan_pattern <= 0 or rng.random() >= aug.p_scan_pattern:
+        return None
+    lo, hi = aug.pattern_spacing_m
+    spacing = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+    duty = float(rng.uniform(*aug.pattern_duty))
+    phase = float(rng.random())
+    if rng.random() < 0.5:
+        rng_m = float(rng.uniform(3.0, 15.0))
+        phi = float(rng.uniform(0, 2 * np.pi))
+        origin = (centre_xy[0] + rng_m * np.cos(phi), centre_xy[1] + rng_m * np.sin(phi))
+        return ScanPattern("rings", spacing, duty, phase, origin_xy=origin, ref_range_m=rng_m)
+    return ScanPattern("profiles", spacing, duty, phase, angle_rad=float(rng.uniform(0, np.pi)))
 
 
 @dataclass
@@ -109,6 +210,7 @@ def cut_patch(
     rng: np.random.Generator,
     thin: float = 1.0,
     halfplane: tuple[float, float, float] | None = None,
+    pattern: ScanPattern | None = None,
 ) -> PatchSums:
     """Render the fine sums around *center_xy* (local m) into a rotated patch.
 
@@ -116,7 +218,9 @@ def cut_patch(
     mirrored in u when *flip*; row 0 is the top (+v). Points are thinned to the fraction
     *thin* (binomially). *halfplane* ``(nu, nv, d)`` keeps only what lies where
     ``nu * u + nv * v <= d`` (patch metres from its centre), as a tile edge cuts a ramp;
-    the ramps' boxes and masks then cover their kept part only.
+    the ramps' boxes and masks then cover their kept part only. *pattern* keeps only the
+    points that fall on a :class:`ScanPattern` (the ramps' boxes and masks stay whole:
+    a ramp seen in rings is still the whole ramp).
     """
     half = patch_px * pixel_m / 2
     reach = half * np.sqrt(2) + fine.pixel_m
@@ -144,6 +248,8 @@ def cut_patch(
         tsum, hsum, n = tsum * ratio, hsum * ratio, kept
     x = fine.x0 + (cc + c0 + rng.random(len(cc))) * p
     y = fine.y1 - (rr + r0 + rng.random(len(rr))) * p
+    if pattern is not None:
+        n = np.where(pattern.keep(x, y), n, 0)
     u, v = _rotate(x - cx, y - cy, angle, flip)
     col = (u + half) / pixel_m
     row = (half - v) / pixel_m
@@ -238,6 +344,12 @@ def encode_patch(
         hi = rng.uniform(*aug.intensity_hi_range)
         gamma = float(np.exp(rng.uniform(*np.log(aug.gamma_range))))
         h_sum = h_sum + rng.uniform(-aug.height_offset_m, aug.height_offset_m) * count
+        if aug.p_density_field > 0 and rng.random() < aug.p_density_field:
+            f = density_field(count.shape, rng, sigma=float(rng.uniform(*aug.density_field_sigma)),
+                              length_px=float(rng.uniform(*aug.density_field_m)) / pixel_m)
+            new = np.rint(count * f)
+            ratio = np.where(count > 0, new / np.maximum(count, 1e-9), 0.0)
+            count, t_sum, h_sum = new, t_sum * ratio, h_sum * ratio
     grid = RasterGrid.from_bounds(0.0, 0.0, n_px * pixel_m, n_px * pixel_m, shape=count.shape)
     counts_i = np.rint(count).astype(np.int64)
     sums = BandSums(grid, counts_i, t_sum if has_i else None, h_sum)

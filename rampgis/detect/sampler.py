@@ -22,7 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from rampgis.detect.augment import AugmentConfig, PatchSample, PatchSums, cut_patch, encode_patch
+from rampgis.detect.augment import (
+    AugmentConfig,
+    PatchSample,
+    PatchSums,
+    cut_patch,
+    encode_patch,
+    random_scan_pattern,
+)
 from rampgis.detect.augment import paste as paste_piece
 from rampgis.detect.data import FineRaster, labeled_sources, load_fine, prerender_file
 from rampgis.detect.targets import make_targets
@@ -179,7 +186,8 @@ class PatchSampler:
             nu, nv = np.cos(phi), np.sin(phi)
             cut = (nu, nv, nu * ru + nv * rv + rng.uniform(-2.0, 2.0))
         return cut_patch(fine, (cx, cy), ang, flip, patch_px=cfg.patch_px, pixel_m=cfg.pixel_m,
-                         rng=rng, thin=self._thin(), halfplane=cut)
+                         rng=rng, thin=self._thin(), halfplane=cut,
+                         pattern=random_scan_pattern(rng, (cx, cy), cfg.augment))
 
     def _thin(self) -> float:
         lo, hi = self.cfg.augment.thin_range
@@ -208,7 +216,8 @@ class PatchSampler:
         cx = centre[0] - (c * qu - s * qv)
         cy = centre[1] - (s * qu + c * qv)
         ps = cut_patch(fine, (cx, cy), ang, flip, patch_px=cfg.patch_px, pixel_m=cfg.pixel_m,
-                       rng=rng, thin=self._thin())
+                       rng=rng, thin=self._thin(),
+                       pattern=random_scan_pattern(rng, (cx, cy), cfg.augment))
         if clip_m is not None:
             half = cfg.patch_px * cfg.pixel_m / 2
             r = clip_m / 2 / cfg.pixel_m
