@@ -36,6 +36,9 @@ def compare_command(
     features.csv (per feature: compared, conflicts, unsafe, agreement per margin),
     pairs.csv, assessments.csv, summary.json and the figures differences.png,
     conflicts.png, agreement.png into the -o folder; prints a table and a summary line.
+    "unsafe" counts features the sheet fails whose value passes; "by verdict" those the
+    record's own verdict passes (not failed, not review), and the ramps the sheet fails
+    that the record calls compliant.
     """
     from rampgis.evaluate.compare import (
         compare_records,

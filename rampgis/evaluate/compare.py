@@ -20,6 +20,13 @@ Computed as in Ghafourian et al. (2025), "Evaluation":
 * *conflict*: auto pass != field pass; *unsafe*: field fails, auto passes. At margin p
   (delta = T p / 100) a conflict is forgiven when both worst values lie in
   [T - delta, T + delta]; agreement at p = 1 - conflicts / compared.
+* beside the bare values, what the record's own verdict said of the feature
+  (``auto_verdict``: ``fail`` when it is among the record's ``failed_features``,
+  ``review`` among its ``review_features``, else ``pass``; empty when the record does
+  not say, as a GeoPackage row of a ``review`` ramp does not): *unsafe_verdict* = field
+  fails while the verdict passes the feature, i.e. what a user would have certified. A
+  ramp the sheet fails somewhere and the record calls ``compliant`` is counted apart
+  (``ramps_called_compliant_field_fails``).
 
 >>> import pandas as pd
 >>> field = pd.DataFrame({"A1": [7.6]}, index=pd.Index(["r1.las"], name="File Name"))
@@ -55,7 +62,7 @@ from rampgis.rules import FEATURES, SUBFEATURES, RuleSet, load_rules
 __all__ = [
     "DEFAULT_MARGINS", "Comparison", "load_records", "load_field_sheet", "compare_records",
     "write_comparison", "parse_margins", "unit_of_feature", "format_summary",
-    "format_feature_table",
+    "format_feature_table", "feature_verdict",
 ]
 
 log = logging.getLogger(__name__)
@@ -152,8 +159,27 @@ def _build_pairs(match: dict[str, str], records: dict[str, dict], field: pd.Data
                                        "lower_bound", "compared"])
 
 
+def feature_verdict(rec: Mapping, letter: str) -> str:
+    """What the record's verdict said of feature *letter*: ``fail``, ``review``,
+    ``pass``, or ``""`` when the record does not tell.
+
+    >>> rec = {"status": "review", "failed_features": [], "review_features": ["C"]}
+    >>> feature_verdict(rec, "C"), feature_verdict(rec, "A")
+    ('review', 'pass')
+    >>> feature_verdict({"status": "review", "failed_features": ["A"]}, "B")
+    ''
+    """
+    failed, review = rec.get("failed_features"), rec.get("review_features")
+    if failed is not None and letter in failed:
+        return "fail"
+    if review is not None:
+        return "review" if letter in review else "pass"
+    return "pass" if rec.get("status") == "compliant" else ""
+
+
 def _assess(pairs: pd.DataFrame, rules: RuleSet, judged: list[str],
-            margins: tuple[float, ...]) -> pd.DataFrame:
+            margins: tuple[float, ...], records: Mapping[str, Mapping] | None = None
+            ) -> pd.DataFrame:
     rows = []
     for (rid, letter), grp in pairs[pairs.feature.isin(judged)].groupby(
             ["ramp_id", "feature"], sort=False):
@@ -184,6 +210,8 @@ def _assess(pairs: pd.DataFrame, rules: RuleSet, judged: list[str],
             row.update(compared=True, n_sub=len(auto), auto_worst=a, field_worst=f,
                        auto_from_bound=from_bound, auto_pass=a_ok, field_pass=f_ok,
                        conflict=a_ok != f_ok, unsafe=a_ok and not f_ok)
+            verdict = feature_verdict(records[rid], letter) if records else ""
+            row.update(auto_verdict=verdict, unsafe_verdict=verdict == "pass" and not f_ok)
             for p in margins:
                 delta = abs(t) * p / 100.0
                 inside = t - delta <= a <= t + delta and t - delta <= f <= t + delta
@@ -191,7 +219,7 @@ def _assess(pairs: pd.DataFrame, rules: RuleSet, judged: list[str],
         rows.append(row)
     cols = ["ramp_id", "feature", "compared", "reason", "n_sub", "auto_worst", "field_worst",
             "auto_from_bound", "auto_pass", "field_pass", "conflict", "unsafe",
-            *(f"conflict_{_m(p)}" for p in margins)]
+            "auto_verdict", "unsafe_verdict", *(f"conflict_{_m(p)}" for p in margins)]
     return pd.DataFrame(rows).reindex(columns=cols)
 
 
@@ -217,7 +245,8 @@ def _feature_table(pairs: pd.DataFrame, assess: pd.DataFrame, rules: RuleSet,
                    auto_fail=int((~comp.auto_pass.astype(bool)).sum()),
                    field_fail=int((~comp.field_pass.astype(bool)).sum()),
                    conflicts=int(comp.conflict.astype(bool).sum()),
-                   unsafe=int(comp.unsafe.astype(bool).sum()))
+                   unsafe=int(comp.unsafe.astype(bool).sum()),
+                   unsafe_verdict=int(comp.unsafe_verdict.astype(bool).sum()))
         for p in margins:
             c = int(comp[f"conflict_{_m(p)}"].astype(bool).sum())
             row[f"conflicts_{_m(p)}"] = c
@@ -254,6 +283,10 @@ def _summary(cmp_pairs: pd.DataFrame, assess: pd.DataFrame, records: dict, field
     n = len(comp)
     conflicts = {_m(p): int(comp[f"conflict_{_m(p)}"].astype(bool).sum()) for p in margins}
     unsafe = int(comp.unsafe.astype(bool).sum())
+    known = comp[comp.auto_verdict.fillna("").astype(str) != ""]
+    unsafe_verdict = int(known.unsafe_verdict.astype(bool).sum())
+    field_fails = set(comp.loc[~comp.field_pass.astype(bool), "ramp_id"])
+    called = sorted(r for r in field_fails if records[r]["status"] == "compliant")
     matched = set(match.values())
     return _nan_none({
         "rules": rules.name, "margins_pct": list(margins),
@@ -276,6 +309,10 @@ def _summary(cmp_pairs: pd.DataFrame, assess: pd.DataFrame, records: dict, field
         "conflicts": conflicts,
         "agreement": {k: (1.0 - c / n if n else math.nan) for k, c in conflicts.items()},
         "unsafe": unsafe, "unsafe_rate": unsafe / n if n else math.nan,
+        "n_verdict_known": len(known), "unsafe_verdict": unsafe_verdict,
+        "unsafe_verdict_rate": unsafe_verdict / len(known) if len(known) else math.nan,
+        "n_ramps_field_fails": len(field_fails),
+        "ramps_called_compliant_field_fails": called,
     })
 
 
@@ -341,7 +378,7 @@ def compare_records(
         log.info(w)
     pairs = _build_pairs(match, recs, field, rule_set)
     judged = [f for f in FEATURES if f in rule_set.features and f in {s[0] for s in subs_in}]
-    assess = _assess(pairs, rule_set, judged, margins)
+    assess = _assess(pairs, rule_set, judged, margins, recs)
     sub_rows = []
     for sub in subs_in:
         sp = pairs[(pairs.sub_feature == sub) & pairs.compared.astype(bool)]
@@ -368,20 +405,24 @@ def format_summary(cmp: Comparison) -> str:
     return (f"{s['n_ramps_matched']} ramps{qc}, {s['n_subfeatures']} sub-features: slopes mean "
             f"|d| {_fmt(s['slope_mean_abs_diff_pct'], '.2f')} pp, lengths mean |d| "
             f"{_fmt(s['length_mean_abs_diff_in'], '.1f')} in; agreement {agree}; unsafe "
-            f"{s['unsafe']}/{s['n_compared']}; compared {s['n_compared']}/{s['n_assessments']}")
+            f"{s['unsafe']}/{s['n_compared']} (by verdict {s['unsafe_verdict']}/"
+            f"{s['n_verdict_known']}; ramps the sheet fails called compliant "
+            f"{len(s['ramps_called_compliant_field_fails'])}/{s['n_ramps_field_fails']}); "
+            f"compared {s['n_compared']}/{s['n_assessments']}")
 
 
 def format_feature_table(cmp: Comparison) -> str:
     """The per-feature results as a fixed-width text table (one row per feature)."""
     ms = [_m(p) for p in cmp.margins]
     head = ["feature", "unit", "limit", "compared", "not", "conflicts", "unsafe",
-            *(f"agree@{m}%" for m in ms), "mean d", "mean |d|"]
+            "unsafe verdict", *(f"agree@{m}%" for m in ms), "mean d", "mean |d|"]
     lines = [head]
     for r in cmp.features.to_dict("records"):
         judged = r["feature"] in cmp.summary["features_judged"]
         limit = f"{'<=' if r['rule'] == 'max' else '>='}{r['limit']:g}" if r["rule"] else "-"
         cells = [str(r["n_compared"]), str(r["n_not_compared"]), str(r["conflicts"]),
-                 str(r["unsafe"]), *(_fmt(r[f"agreement_{m}"], ".2f") for m in ms)]
+                 str(r["unsafe"]), str(r["unsafe_verdict"]),
+                 *(_fmt(r[f"agreement_{m}"], ".2f") for m in ms)]
         lines.append([r["feature"], "%" if r["unit"] == "pct" else "in", limit,
                       *(cells if judged else ["-"] * len(cells)),
                       _fmt(r["mean_diff"], ".2f"), _fmt(r["mean_abs_diff"], ".2f")])

@@ -43,6 +43,21 @@ def _number(v, where: str) -> float | None:
     return float(v) if math.isfinite(float(v)) else None
 
 
+def _letters(value, where: str) -> list[str] | None:
+    """Feature letters from a list or a comma-separated string (``None``: not stated).
+
+    >>> _letters("A, C", "x"), _letters(["B"], "x"), _letters("", "x"), _letters(None, "x")
+    (['A', 'C'], ['B'], [], None)
+    """
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",") if v.strip()]
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return [v.strip() for v in value]
+    raise InputDataError(f"{where}: expected feature letters, got {value!r}; {_RECORD_HINT}")
+
+
 def normalize_record(obj: Mapping, where: str = "record") -> dict:
     """*obj* reduced to what a comparison reads; raises when it is not a rampgis record.
 
@@ -66,6 +81,8 @@ def normalize_record(obj: Mapping, where: str = "record") -> dict:
         raise InputDataError(f"{where}: 'lower_bounds' is not an object; {_RECORD_HINT}")
     src = obj.get("source")
     return {
+        "failed_features": _letters(obj.get("failed_features"), f"{where}, failed_features"),
+        "review_features": _letters(obj.get("review_features"), f"{where}, review_features"),
         "ramp_id": rid.strip(),
         "status": None if obj.get("status") is None else str(obj["status"]),
         "source": None if src is None or (isinstance(src, float) and math.isnan(src))
@@ -93,8 +110,10 @@ def _read_gpkg(path: Path) -> list[dict]:
         if status is None and row.get("qc_pass") in (0, False):
             status = "qc_failed"
         meas = {k: (None if pd.isna(row[k]) else float(row[k])) for k in SUBFEATURES if k in row}
+        # the layer names the failed features; which passing ones were review it does not
         rec = {"ramp_id": str(row["ramp_id"]), "status": status, "source": row.get("source"),
-               "measurements": meas, "file": str(path)}
+               "measurements": meas, "file": str(path),
+               "failed_features": row.get("failed_features")}
         out.append(normalize_record(rec, f"{path}, ramp {row['ramp_id']!r}"))
     return out
 

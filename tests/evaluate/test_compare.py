@@ -167,6 +167,49 @@ def test_lower_bounds():
     assert cmp.summary["n_compared"] == 1 and cmp.summary["unsafe"] == 1
 
 
+def test_unsafe_by_the_records_own_verdict():
+    # limits (caltrans): A <= 7.7 %, C >= 49.75 in; the sheet fails A on every ramp
+    field = pd.DataFrame({"A1": [8.4, 8.4, 8.4, 8.4, 7.0], "C1": [48.0, 48.0, 48.0, 48.0, 50.0]},
+                         index=pd.Index(["v", "w", "x", "y", "z"], name="ramp_id"))
+    m = {"A1": 7.5, "C1": 50.5}  # both pass by value on every ramp
+    recs = {
+        # the verdict says review for both: neither is what a user would certify
+        "v": {"ramp_id": "v", "status": "review", "measurements": m,
+              "failed_features": [], "review_features": ["A", "C"]},
+        # review for C only: A passes by the verdict -> unsafe by verdict
+        "w": {"ramp_id": "w", "status": "review", "measurements": m,
+              "failed_features": [], "review_features": ["C"]},
+        # compliant: every feature passes by the verdict; a ramp called compliant
+        "x": {"ramp_id": "x", "status": "compliant", "measurements": m,
+              "failed_features": [], "review_features": []},
+        # a GeoPackage-like row: failed_features as a string, review not stated
+        "y": {"ramp_id": "y", "status": "non_compliant", "measurements": m,
+              "failed_features": "C"},
+        # the sheet passes z: nothing unsafe there whatever the verdict
+        "z": {"ramp_id": "z", "status": "compliant", "measurements": m,
+              "failed_features": [], "review_features": []},
+    }
+    cmp = compare_records(recs, field)
+    a = cmp.assessments.set_index(["ramp_id", "feature"])
+    assert a.auto_verdict.to_dict() == {
+        ("v", "A"): "review", ("v", "C"): "review", ("w", "A"): "pass", ("w", "C"): "review",
+        ("x", "A"): "pass", ("x", "C"): "pass", ("y", "A"): "", ("y", "C"): "fail",
+        ("z", "A"): "pass", ("z", "C"): "pass"}
+    assert a.unsafe.sum() == 8  # by value: A and C on v, w, x, y
+    assert sorted(a.index[a.unsafe_verdict.astype(bool)]) == [("w", "A"), ("x", "A"),
+                                                              ("x", "C")]
+    s = cmp.summary
+    assert s["unsafe"] == 8 and s["n_compared"] == 10
+    assert s["unsafe_verdict"] == 3 and s["n_verdict_known"] == 9
+    assert s["unsafe_verdict_rate"] == pytest.approx(3 / 9)
+    assert s["n_ramps_field_fails"] == 4 and s["ramps_called_compliant_field_fails"] == ["x"]
+    feats = cmp.features.set_index("feature")
+    assert feats.loc["A", "unsafe_verdict"] == 2 and feats.loc["C", "unsafe_verdict"] == 1
+    assert "(by verdict 3/9; ramps the sheet fails called compliant 1/4)" in format_summary(cmp)
+    with pytest.raises(InputDataError, match="failed_features"):
+        compare_records({"v": {**recs["v"], "failed_features": [3]}}, field.loc[["v"]])
+
+
 def test_field_sheet_cells_and_keys(tmp_path):
     p = tmp_path / "sheet.csv"
     p.write_text('\ufeffRamp ID,File Name,a1,C1,Notes\n'
