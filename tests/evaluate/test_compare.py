@@ -132,7 +132,10 @@ def test_hand_computed_numbers(case):
     assert s["unmatched_records"] == ["r4"] and s["unmatched_field_rows"] == []
     assert format_summary(cmp).startswith(
         "3 ramps (1 qc_failed), 8 sub-features: slopes mean |d| 0.56 pp, lengths mean |d| "
-        "1.3 in; agreement 0.56 (0 %) 0.78 (5 %) 0.89 (10 %); unsafe 2/9")
+        "1.3 in; agreement 0.56 (0 %) 0.78 (5 %) 0.89 (10 %); unsafe 2/9 (by verdict 1/4; "
+        "ramps the sheet fails called compliant 1/2)")
+    # r1 is review without its review list: its features' verdicts are unknown
+    assert s["n_verdict_known"] == 4 and s["ramps_called_compliant_field_fails"] == ["det-2"]
 
     pairs = cmp.pairs.set_index(["ramp_id", "sub_feature"])
     assert len(cmp.pairs) == 3 * 9
