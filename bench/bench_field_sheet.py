@@ -12,7 +12,8 @@ with its ``manual_measurements.csv``):
 Each set of records goes through :func:`rampgis.evaluate.compare.compare_records`
 (what ``rampgis compare`` prints) and the script prints, side by side, the mean |auto -
 field| per feature family, the agreement at 0 / 5 / 10 % margins, the features the
-field fails and rampgis passes, the number compared, and the time per ramp.
+field fails and rampgis passes (by value, and by the record's verdict), the number
+compared, and the time per ramp.
 
 Usage::
 
@@ -96,6 +97,9 @@ def main() -> None:
             "lengths": (float(lengths.mean()), len(lengths)),
             "agreement": s.get("agreement"),
             "unsafe": (s.get("unsafe"), s.get("n_compared")),
+            "unsafe_verdict": (s.get("unsafe_verdict"), s.get("n_verdict_known")),
+            "called_compliant": (len(s.get("ramps_called_compliant_field_fails") or []),
+                                 s.get("n_ramps_field_fails")),
             "statuses": {k: r["status"] for k, r in recs.items()},
             "time": float(np.median(times)),
         }
@@ -113,7 +117,10 @@ def main() -> None:
         ag = r["agreement"] or {}
         print(f"{mode:>10}: agreement " + " / ".join(f"{v:.2f}" for v in ag.values())
               + f" at {' / '.join(ag)} % margin; field fails, rampgis passes "
-              f"{r['unsafe'][0]}/{r['unsafe'][1]}; median {r['time']:.2f} s per ramp")
+              f"{r['unsafe'][0]}/{r['unsafe'][1]} (its verdict passes "
+              f"{r['unsafe_verdict'][0]}/{r['unsafe_verdict'][1]}; failing ramps called "
+              f"compliant {r['called_compliant'][0]}/{r['called_compliant'][1]}); "
+              f"median {r['time']:.2f} s per ramp")
         print(f"{'':>12}statuses: " + ", ".join(f"{k}: {v}" for k, v in r["statuses"].items()))
     print("  d = auto - field per sub-measurement (A1 with A1); (n) = values compared")
 
