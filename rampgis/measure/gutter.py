@@ -61,7 +61,13 @@ from rampgis.measure.frame import RampFrame
 from rampgis.measure.landing import parallel_lines, with_labeled_ends
 from rampgis.measure.lines import NotMeasurable, PointIndex, RefLine, refine_line
 from rampgis.measure.params import MeasureParams, surface_params
-from rampgis.measure.profile import START_WINDOW_M, Extension, extend_edge, height_profile
+from rampgis.measure.profile import (
+    START_WINDOW_M,
+    Extension,
+    binned_medians,
+    extend_edge,
+    height_profile,
+)
 from rampgis.measure.result import Measurements
 from rampgis.ramp import Component
 from rampgis.units import inches_to_m, m_to_inches, slope_to_pct
@@ -157,19 +163,14 @@ def flow_line_starts(index: PointIndex, gutter: Extension, params: MeasureParams
         if sel.sum() < params.min_points:
             breaks.append(br)
             continue
-        d, z = prof.d[sel], prof.z[sel]
-        bins = np.floor((d - d[0]) / FLOW_BIN_M).astype(np.intp)
-        ub, first = np.unique(bins, return_index=True)
-        counts = np.diff(np.append(first, len(z)))
-        med = np.array([np.median(part) for part in np.split(z, first[1:])])
+        centres, med, counts = binned_medians(prof.d[sel], prof.z[sel], FLOW_BIN_M)
         ok = np.flatnonzero(counts >= 3)
         if len(ok) < 3:
             breaks.append(br)
             continue
         k = ok[int(np.argmin(med[ok]))]
         if k != ok[0] and med[ok[0]] - med[k] >= FLOW_LINE_FALL_M:
-            start = float(d[0] + (ub[k] + 0.5) * FLOW_BIN_M)
-            br = dataclasses.replace(br, start_m=start)
+            br = dataclasses.replace(br, start_m=float(centres[k]))
         breaks.append(br)
     return dataclasses.replace(gutter, breaks=tuple(breaks))
 

@@ -73,6 +73,7 @@ __all__ = [
     "Break",
     "Extension",
     "height_profile",
+    "binned_medians",
     "hinge_fit",
     "find_break",
     "surface_from_segments",
@@ -245,14 +246,26 @@ def _hinge_break(d, z, lat, params: MeasureParams, min_change: float) -> Break |
                  slope_after=float(b + c))
 
 
+def binned_medians(d: np.ndarray, z: np.ndarray, step_m: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median of *z* per *step_m* bin of *d* (sorted; bins counted from ``d[0]``): the
+    occupied bins' centres, medians and point counts.
+
+    >>> c, m, n = binned_medians(np.array([0.0, 0.1, 0.25, 0.7]), np.array([1.0, 3, 5, 7]), 0.2)
+    >>> c.tolist(), m.tolist(), n.tolist()
+    ([0.1, 0.30000000000000004, 0.7000000000000001], [2.0, 5.0, 7.0], [2, 1, 1])
+    """
+    bins = np.floor((d - d[0]) / step_m).astype(np.intp)
+    ub, start = np.unique(bins, return_index=True)
+    med = np.array([np.median(part) for part in np.split(z, start[1:])])
+    return d[0] + (ub + 0.5) * step_m, med, np.diff(np.append(start, len(z)))
+
+
 def _paper_break(
     d: np.ndarray, z: np.ndarray, z0: float, params: MeasureParams, min_change: float
 ) -> Break | None:
     """The paper's monitor over one median height per step."""
-    bins = np.floor((d - d[0]) / params.step_m).astype(np.intp)
-    ub, start = np.unique(bins, return_index=True)
-    zk = np.array([np.median(part) for part in np.split(z, start[1:])])
-    dk = d[0] + (ub + 0.5) * params.step_m
+    dk, zk, _ = binned_medians(d, z, params.step_m)
     slopes = (zk - z0) / dk
     jumps = np.flatnonzero(np.abs(np.diff(slopes)) > min_change)
     if len(jumps) == 0:
