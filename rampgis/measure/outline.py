@@ -50,7 +50,7 @@ from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import NotMeasurable
 from rampgis.ramp import Component
 
-__all__ = ["STRIP_M", "EDGE_QUANTILE", "Outline", "edge_line", "label_outline"]
+__all__ = ["STRIP_M", "EDGE_QUANTILE", "Outline", "edge_line", "label_outline", "side_offsets_m"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -264,6 +264,37 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
     log.debug("outline from labels: %s; kept: %s", sorted(edges), sorted(notes))
     return Outline(corners_m=out, moved=bool(edges), edges=edges, edge_se_m=ses,
                    edge_turn_se=turns, notes=notes)
+
+
+def side_offsets_m(corners_m: np.ndarray, other_m: np.ndarray) -> dict[str, float]:
+    """How far apart two outlines' sides are: ``"left"`` (P4-P1) and ``"right"`` (P3-P2).
+
+    Each value is the distance in metres across the side, in the frame of *corners_m*,
+    between its side and the same side of *other_m*, at the middle of its side (NaN
+    when either outline gives no frame or line).
+
+    >>> a = np.array([[0, 1.5, 0], [1.2, 1.5, 0], [1.2, 0, 0], [0, 0, 0.0]])
+    >>> b = a.copy(); b[[1, 2], 0] += 0.05; b[[0, 3], 0] -= 0.02
+    >>> {k: round(v, 3) for k, v in side_offsets_m(a, b).items()}
+    {'left': 0.02, 'right': 0.05}
+    """
+    a = np.full((6, 3), np.nan)
+    a[:4] = np.asarray(corners_m, dtype=np.float64)[:4]
+    b = np.asarray(other_m, dtype=np.float64)[:4, :2]
+    nan = {"left": float("nan"), "right": float("nan")}
+    if not (np.isfinite(a[:4]).all() and np.isfinite(b).all()):
+        return nan
+    try:
+        frame = RampFrame.from_corners(a)
+    except NotMeasurable:
+        return nan
+    q, r = frame.to_uv(a[:4, :2]), frame.to_uv(b)
+    out = {}
+    for name, (i, j) in (("left", (3, 0)), ("right", (2, 1))):
+        mid_v = 0.5 * (q[i][1] + q[j][1])
+        la, lb = _through(q[i], q[j], 0), _through(r[i], r[j], 0)
+        out[name] = float(abs((la[0] + la[1] * mid_v) - (lb[0] + lb[1] * mid_v)))
+    return out
 
 
 def _common_direction(edges: dict, span: tuple[float, float]) -> None:

@@ -15,14 +15,15 @@ from rampgis.geometry import GeometryParams, RampGeometry, analyze_ramp
 from rampgis.geometry.consistency import label_consistency
 from rampgis.geometry.qc import rejudge
 from rampgis.measure.measurements import measure_ramp
-from rampgis.measure.outline import Outline, label_outline
+from rampgis.measure.outline import Outline, label_outline, side_offsets_m
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.record import build_record
 from rampgis.measure.result import Measurements
 from rampgis.ramp import LabeledRamp
 from rampgis.rules import RuleSet, Verdict, judge, load_rules
 
-__all__ = ["RampResult", "settle_outline", "process_ramp"]
+__all__ = ["MODEL_OUTLINE_MAX_ANGLE_DEV_DEG", "RampResult", "disagreement_se_m", "process_ramp",
+           "settle_outline"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -65,6 +66,71 @@ def settle_outline(
     extra = label_consistency(ramp.xyz_m, ramp.labels, corners)
     qc = rejudge(geom.qc, corners, gp, extra_reasons=extra)
     return dataclasses.replace(geom, corners_m=corners, qc=qc), outline
+
+
+#: Largest deviation of a corner from square of an outline drawn from predicted labels.
+#: A ramp is a rectangle: the 21 real crops that pass QC on their hand labels have
+#: corners within 8.9 deg of square, the synthetic ones within 6.9 deg, so a predicted
+#: outline further off is the model's misshape (on a world test tile two such outlines,
+#: 11 and 22 deg off, read widths 11 and 16 in too wide and passed the 45 deg limit).
+MODEL_OUTLINE_MAX_ANGLE_DEV_DEG = 10.0
+
+
+def _labels_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
+                    ) -> tuple[RampGeometry, Outline | None]:
+    """:func:`settle_outline` on predicted labels, corners held to
+    :data:`MODEL_OUTLINE_MAX_ANGLE_DEV_DEG`."""
+    tight = dataclasses.replace(gp, max_corner_angle_dev_deg=min(
+        gp.max_corner_angle_dev_deg, MODEL_OUTLINE_MAX_ANGLE_DEV_DEG))
+    return settle_outline(ramp, geom, tight)
+
+
+def _auto_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
+                  ) -> tuple[RampGeometry, Outline | None, str]:
+    """The outline for predicted labels: ``(geometry, outline, "geometry" | "labels")``.
+
+    The planes' corners when they pass QC against the labels, else the labels' edges.
+    With the planes' corners, the labels' own outline, when it passes QC too, is a
+    second estimate of each side: the widths' standard errors come from how far apart
+    the two put it (:func:`disagreement_se_m`). On real crops the planes' sides sit
+    2-4 in outside the hand-labeled ones, where on synthetic ramps they are right; a
+    width the two outlines disagree on is uncertain, and one near a limit goes to review
+    instead of passing on the planes' word.
+    """
+
+    own, _ = settle_outline(ramp, geom, gp, outline_from_labels=False)
+    if not own.qc.passed:
+        lab, outline = _labels_outline(ramp, geom, gp)
+        return lab, outline, "labels"
+    lab, lab_outline = _labels_outline(ramp, geom, gp)
+    outline = None
+    if lab.qc.passed and lab_outline is not None:
+        se = disagreement_se_m(own.corners_m, lab.corners_m, lab_outline)
+        if se:
+            outline = Outline(corners_m=own.corners_m, moved=False, edge_se_m=se,
+                              notes={k: "standard error from the labels' outline"
+                                     for k in se})
+    return own, outline, "geometry"
+
+
+def disagreement_se_m(corners_m: np.ndarray, other_m: np.ndarray,
+                      other: Outline | None = None) -> dict[str, float]:
+    """Standard errors (metres) of the side edges of *corners_m* from a second outline.
+
+    Two estimates of one edge that lie ``d`` apart: each is taken to err by
+    ``d / sqrt(2)`` (the spread of either of two independent estimates whose difference
+    is ``d``). Only the sides the second outline took from its labels count (all, when
+    *other* is not given).
+
+    >>> a = np.array([[0, 1.5, 0], [1.2, 1.5, 0], [1.2, 0, 0], [0, 0, 0.0]])
+    >>> b = a.copy(); b[[1, 2], 0] += 0.05
+    >>> {k: round(v, 4) for k, v in disagreement_se_m(a, b).items()}
+    {'left': 0.0, 'right': 0.0354}
+    """
+    off = side_offsets_m(corners_m, other_m)
+    shown = set(off) if other is None else set(other.edges)
+    return {k: float(v / np.sqrt(2.0)) for k, v in off.items()
+            if k in shown and np.isfinite(v)}
 
 
 def process_ramp(
@@ -115,12 +181,7 @@ def process_ramp(
         # a model's landing or gutter labels may stop short: slope breaks end them
         params = dataclasses.replace(params, landing_ends_from_labels=False,
                                      gutter_ends_from_labels=False)
-        own, _ = settle_outline(ramp, geom, geometry_params, outline_from_labels=False)
-        if own.qc.passed:
-            geom, outline, used = own, None, "geometry"
-        else:
-            geom, outline = settle_outline(ramp, geom, geometry_params)
-            used = "labels"
+        geom, outline, used = _auto_outline(ramp, geom, geometry_params or GeometryParams())
     elif isinstance(outline_from_labels, bool):
         geom, outline = settle_outline(ramp, geom, geometry_params,
                                        outline_from_labels=outline_from_labels)
