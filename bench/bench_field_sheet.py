@@ -6,7 +6,8 @@ with its ``manual_measurements.csv``):
 * ``human``: the crop's hand labels, ``process_ramp`` as ``rampgis measure`` runs it
   (outline settled on the labels);
 * ``segmenter``: the labels 120-125 reset to ground and given again by the shipped
-  segmenter (``segment_tile``), measured as ``rampgis assess`` does
+  segmenter (``segment_tile``; or the weights of ``--segmenter``), measured as
+  ``rampgis assess`` does
   (``outline_from_labels="auto"``).
 
 Each set of records goes through :func:`rampgis.evaluate.compare.compare_records`
@@ -17,7 +18,7 @@ compared, and the time per ramp.
 
 Usage::
 
-    python bench/bench_field_sheet.py [FOLDER] [--out DIR]
+    python bench/bench_field_sheet.py [FOLDER] [--out DIR] [--segmenter WEIGHTS]
 
 ``--out`` also writes each set's records (JSON) and its ``rampgis compare`` folder.
 """
@@ -35,7 +36,8 @@ DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real_measur
 FAMILIES = ("A", "B", "C", "D", "E", "F", "G", "H", "I", "J", "K", "L", "M", "N")
 
 
-def _records(folder: Path, mode: str) -> tuple[dict, list[float]]:
+def _records(folder: Path, mode: str, segmenter: str = "segmenter"
+             ) -> tuple[dict, list[float]]:
     from rampgis.io import read_tile
     from rampgis.measure.process import process_ramp
     from rampgis.ramp import RAMP_CODES, LabeledRamp
@@ -45,7 +47,7 @@ def _records(folder: Path, mode: str) -> tuple[dict, list[float]]:
     if mode == "segmenter":
         from rampgis.segment.infer import load_segmenter, segment_tile
 
-        seg = load_segmenter("segmenter")
+        seg = load_segmenter(segmenter)
     for path in sorted(folder.glob("*.las")):
         tile = read_tile(path)
         t0 = time.perf_counter()
@@ -68,6 +70,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", nargs="?", type=Path, default=DEFAULT)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--segmenter", default="segmenter",
+                    help="segmenter weights for the segmenter column (default: shipped)")
     args = ap.parse_args()
     from rampgis.evaluate.compare import compare_records, load_field_sheet, write_comparison
 
@@ -77,7 +81,7 @@ def main() -> None:
     field = load_field_sheet(sheet)
     rows = {}
     for mode in ("human", "segmenter"):
-        recs, times = _records(args.folder, mode)
+        recs, times = _records(args.folder, mode, args.segmenter)
         cmp = compare_records(recs, field, "caltrans")
         if args.out is not None:
             out = args.out / mode
