@@ -33,7 +33,8 @@ def test_auto_takes_the_geometry_when_it_passes_qc(ramp):
     assert not np.allclose(lab.geometry.corners_m[:4], geo.geometry.corners_m[:4])
 
 
-def test_auto_falls_back_to_the_labels_when_the_geometry_fails_qc(ramp, monkeypatch):
+def _geometry_failing(monkeypatch):
+    """The planes' corners fail QC (their own outline: ``outline_from_labels=False``)."""
     real = proc.settle_outline
 
     def failing_geometry(r, geom, params=None, *, outline_from_labels=True):
@@ -44,6 +45,10 @@ def test_auto_falls_back_to_the_labels_when_the_geometry_fails_qc(ramp, monkeypa
         return g, o
 
     monkeypatch.setattr(proc, "settle_outline", failing_geometry)
+
+
+def test_auto_falls_back_to_the_labels_when_the_geometry_fails_qc(ramp, monkeypatch):
+    _geometry_failing(monkeypatch)
     auto = proc.process_ramp(ramp, outline_from_labels="auto")
     lab = proc.process_ramp(ramp, outline_from_labels=True, params=MODEL)
     assert auto.record["outline"] == "labels"
@@ -101,19 +106,6 @@ def _relabel_center(ramp, in_center):
     tile = ramp.tile.subset(np.ones(len(lab), dtype=bool))
     tile.classification[:] = lab
     return type(ramp).from_tile(tile, ramp_id="relabeled")
-
-
-def _geometry_failing(monkeypatch):
-    real = proc.settle_outline
-
-    def failing_geometry(r, geom, params=None, *, outline_from_labels=True):
-        g, o = real(r, geom, params, outline_from_labels=outline_from_labels)
-        if not outline_from_labels:
-            g = dataclasses.replace(g, qc=dataclasses.replace(
-                g.qc, passed=False, reasons=["top and bottom edges differ by 20 deg"]))
-        return g, o
-
-    monkeypatch.setattr(proc, "settle_outline", failing_geometry)
 
 
 def _sheared(corners, deg):
