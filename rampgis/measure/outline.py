@@ -50,7 +50,8 @@ from rampgis.measure.frame import RampFrame, intersect
 from rampgis.measure.lines import NotMeasurable
 from rampgis.ramp import Component
 
-__all__ = ["STRIP_M", "EDGE_QUANTILE", "Outline", "edge_line", "label_outline", "side_offsets_m"]
+__all__ = ["STRIP_M", "EDGE_QUANTILE", "Outline", "edge_line", "label_outline", "side_offsets_m",
+           "side_turns"]
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -266,6 +267,23 @@ def label_outline(xyz_m: np.ndarray, labels: np.ndarray, corners_m: np.ndarray) 
                    edge_turn_se=turns, notes=notes)
 
 
+def _side_lines(corners_m: np.ndarray, other_m: np.ndarray):
+    """``{side: (line of corners_m, line of other_m, middle v)}`` in the frame of
+    *corners_m*, lines as ``u = c0 + c1 v`` (``None`` without a frame)."""
+    a = np.full((6, 3), np.nan)
+    a[:4] = np.asarray(corners_m, dtype=np.float64)[:4]
+    b = np.asarray(other_m, dtype=np.float64)[:4, :2]
+    if not (np.isfinite(a[:4]).all() and np.isfinite(b).all()):
+        return None
+    try:
+        frame = RampFrame.from_corners(a)
+    except NotMeasurable:
+        return None
+    q, r = frame.to_uv(a[:4, :2]), frame.to_uv(b)
+    return {name: (_through(q[i], q[j], 0), _through(r[i], r[j], 0), 0.5 * (q[i][1] + q[j][1]))
+            for name, (i, j) in (("left", (3, 0)), ("right", (2, 1)))}
+
+
 def side_offsets_m(corners_m: np.ndarray, other_m: np.ndarray) -> dict[str, float]:
     """How far apart two outlines' sides are: ``"left"`` (P4-P1) and ``"right"`` (P3-P2).
 
@@ -278,23 +296,26 @@ def side_offsets_m(corners_m: np.ndarray, other_m: np.ndarray) -> dict[str, floa
     >>> {k: round(v, 3) for k, v in side_offsets_m(a, b).items()}
     {'left': 0.02, 'right': 0.05}
     """
-    a = np.full((6, 3), np.nan)
-    a[:4] = np.asarray(corners_m, dtype=np.float64)[:4]
-    b = np.asarray(other_m, dtype=np.float64)[:4, :2]
-    nan = {"left": float("nan"), "right": float("nan")}
-    if not (np.isfinite(a[:4]).all() and np.isfinite(b).all()):
-        return nan
-    try:
-        frame = RampFrame.from_corners(a)
-    except NotMeasurable:
-        return nan
-    q, r = frame.to_uv(a[:4, :2]), frame.to_uv(b)
-    out = {}
-    for name, (i, j) in (("left", (3, 0)), ("right", (2, 1))):
-        mid_v = 0.5 * (q[i][1] + q[j][1])
-        la, lb = _through(q[i], q[j], 0), _through(r[i], r[j], 0)
-        out[name] = float(abs((la[0] + la[1] * mid_v) - (lb[0] + lb[1] * mid_v)))
-    return out
+    lines = _side_lines(corners_m, other_m)
+    if lines is None:
+        return {"left": float("nan"), "right": float("nan")}
+    return {k: float(abs((la[0] + la[1] * v) - (lb[0] + lb[1] * v)))
+            for k, (la, lb, v) in lines.items()}
+
+
+def side_turns(corners_m: np.ndarray, other_m: np.ndarray) -> dict[str, float]:
+    """How much two outlines' sides differ in direction (metres across per metre along,
+    in the frame of *corners_m*; NaN without a frame).
+
+    >>> a = np.array([[0, 1.5, 0], [1.2, 1.5, 0], [1.2, 0, 0], [0, 0, 0.0]])
+    >>> b = a.copy(); b[1, 0] += 0.03                       # P2 out: the right side turns
+    >>> {k: round(v, 3) for k, v in side_turns(a, b).items()}
+    {'left': 0.0, 'right': 0.02}
+    """
+    lines = _side_lines(corners_m, other_m)
+    if lines is None:
+        return {"left": float("nan"), "right": float("nan")}
+    return {k: float(abs(la[1] - lb[1])) for k, (la, lb, _) in lines.items()}
 
 
 def _common_direction(edges: dict, span: tuple[float, float]) -> None:

@@ -15,7 +15,7 @@ from rampgis.geometry import GeometryParams, RampGeometry, analyze_ramp
 from rampgis.geometry.consistency import label_consistency
 from rampgis.geometry.qc import rejudge
 from rampgis.measure.measurements import measure_ramp
-from rampgis.measure.outline import Outline, label_outline, side_offsets_m
+from rampgis.measure.outline import Outline, label_outline, side_offsets_m, side_turns
 from rampgis.measure.params import MeasureParams
 from rampgis.measure.record import build_record
 from rampgis.measure.result import Measurements
@@ -92,10 +92,12 @@ def _auto_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
     The planes' corners when they pass QC against the labels, else the labels' edges.
     With the planes' corners, the labels' own outline, when it passes QC too, is a
     second estimate of each side: the widths' standard errors come from how far apart
-    the two put it (:func:`disagreement_se_m`). On real crops the planes' sides sit
-    2-4 in outside the hand-labeled ones, where on synthetic ramps they are right; a
-    width the two outlines disagree on is uncertain, and one near a limit goes to review
-    instead of passing on the planes' word.
+    the two put it (:func:`disagreement_se_m`) and, for the landing width K measured
+    beyond the ramp, how far their directions differ. On 7 real crops whose planes pass
+    QC on the segmenter's labels the planes' C1 was -0.3 to +7.0 in off the hand-labeled
+    width, where on synthetic ramps they are right; a width the two outlines disagree on
+    is uncertain, and one near a limit goes to review instead of passing on the planes'
+    word.
     """
 
     own, _ = settle_outline(ramp, geom, gp, outline_from_labels=False)
@@ -107,7 +109,13 @@ def _auto_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
     if lab.qc.passed and lab_outline is not None:
         se = disagreement_se_m(own.corners_m, lab.corners_m, lab_outline)
         if se:
+            # the sides' directions too: K is measured beyond the ramp, where sides
+            # that turn apart are far apart (without it K had no standard error)
+            turn = {k: float(v / np.sqrt(2.0)) for k, v in
+                    side_turns(own.corners_m, lab.corners_m).items()
+                    if k in se and np.isfinite(v)}
             outline = Outline(corners_m=own.corners_m, moved=False, edge_se_m=se,
+                              edge_turn_se=turn,
                               notes={k: "standard error from the labels' outline"
                                      for k in se})
     return own, outline, "geometry"
