@@ -92,12 +92,12 @@ def _auto_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
     The planes' corners when they pass QC against the labels, else the labels' edges.
     With the planes' corners, the labels' own outline, when it passes QC too, is a
     second estimate of each side: the widths' standard errors come from how far apart
-    the two put it (:func:`disagreement_se_m`) and, for the landing width K measured
-    beyond the ramp, how far their directions differ. On 7 real crops whose planes pass
-    QC on the segmenter's labels the planes' C1 was -0.3 to +7.0 in off the hand-labeled
-    width, where on synthetic ramps they are right; a width the two outlines disagree on
-    is uncertain, and one near a limit goes to review instead of passing on the planes'
-    word.
+    the two put it (:func:`disagreement_se_m`), and the sides' direction one from how
+    far the two sides' directions differ (the running slopes' lines turn with the
+    sides). On 7 real crops whose planes pass QC on the segmenter's labels the planes'
+    C1 was -0.3 to +7.0 in off the hand-labeled width, where on synthetic ramps they
+    are right; a width the two outlines disagree on is uncertain, and one near a limit
+    goes to review instead of passing on the planes' word.
     """
 
     own, _ = settle_outline(ramp, geom, gp, outline_from_labels=False)
@@ -109,8 +109,8 @@ def _auto_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
     if lab.qc.passed and lab_outline is not None:
         se = disagreement_se_m(own.corners_m, lab.corners_m, lab_outline)
         if se:
-            # the sides' directions too: K is measured beyond the ramp, where sides
-            # that turn apart are far apart (without it K had no standard error)
+            # the sides' directions too: the running slopes' lines turn with them
+            # (:func:`rampgis.measure.measurements.measure_ramp` widens A's errors)
             turn = {k: float(v / np.sqrt(2.0)) for k, v in
                     side_turns(own.corners_m, lab.corners_m).items()
                     if k in se and np.isfinite(v)}

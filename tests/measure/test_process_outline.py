@@ -166,7 +166,7 @@ def test_auto_widths_carry_the_labels_disagreement_as_their_error(ramp):
     assert se0 < 0.5
     expected = np.hypot(se0, 0.06 / np.sqrt(2) / 0.0254)
     assert abs(se1 - expected) < 0.35
-    # the landing width K, measured beyond the ramp, gets one too (sides parallel here)
+    # the landing width K, measured between the same sides, carries the same error
     k0, k1 = (r.record["standard_errors"]["K1"] for r in (agree, apart))
     assert k0 is not None and k0 < 0.5
     assert k1 is not None and abs(k1 - se1) < 0.35
