@@ -69,10 +69,11 @@ def settle_outline(
 
 
 #: Largest deviation of a corner from square of an outline drawn from predicted labels.
-#: A ramp is a rectangle: the 21 real crops that pass QC on their hand labels have
-#: corners within 8.9 deg of square, the synthetic ones within 6.9 deg, so a predicted
-#: outline further off is the model's misshape (on a world test tile two such outlines,
-#: 11 and 22 deg off, read widths 11 and 16 in too wide and passed the 45 deg limit).
+#: A ramp is a rectangle: the 22 real crops that pass QC on their hand labels have
+#: corners within 8.9 deg of square, 105 truth-labeled synthetic ones within 9.7 deg, so
+#: a predicted outline further off is the model's misshape (on a world test tile two
+#: such outlines, 11 and 22 deg off, read widths 11 and 16 in too wide and passed the
+#: 45 deg limit).
 MODEL_OUTLINE_MAX_ANGLE_DEV_DEG = 10.0
 
 
@@ -99,7 +100,6 @@ def _auto_outline(ramp: LabeledRamp, geom: RampGeometry, gp: GeometryParams
     are right; a width the two outlines disagree on is uncertain, and one near a limit
     goes to review instead of passing on the planes' word.
     """
-
     own, _ = settle_outline(ramp, geom, gp, outline_from_labels=False)
     if not own.qc.passed:
         lab, outline = _labels_outline(ramp, geom, gp)
